@@ -1,0 +1,158 @@
+"""Typed configs: frozen dataclasses filled from YAML, where an unknown key is an error.
+
+A run config is a tree of frozen dataclasses. :func:`from_dict` builds one from plain data
+(as read by ``yaml.safe_load``), recursing into nested dataclass fields, converting lists to
+tuples, and raising :class:`ConfigError` naming the key path and the source file for any
+unknown key or a value of the wrong type.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import types
+import typing
+from pathlib import Path
+from typing import Any, TypeVar
+
+import yaml
+
+__all__ = ["ConfigError", "from_dict", "load_yaml", "to_dict"]
+
+T = TypeVar("T")
+
+
+class ConfigError(ValueError):
+    """A config value or key is invalid; the message names the key and the file."""
+
+
+def _where(path: str, source: str | None) -> str:
+    return f"'{path}'" + (f" in {source}" if source else "")
+
+
+def _convert(tp: Any, value: Any, path: str, source: str | None) -> Any:
+    origin = typing.get_origin(tp)
+    args = typing.get_args(tp)
+    if tp is Any:
+        return value
+    if dataclasses.is_dataclass(tp) and isinstance(tp, type):
+        if not isinstance(value, dict):
+            raise ConfigError(f"{_where(path, source)} must be a mapping, got {value!r}")
+        return from_dict(tp, value, source=source, prefix=path)
+    if origin in (typing.Union, types.UnionType):
+        if value is None and type(None) in args:
+            return None
+        errors = []
+        for arg in args:
+            if arg is type(None):
+                continue
+            try:
+                return _convert(arg, value, path, source)
+            except ConfigError as err:
+                errors.append(str(err))
+        raise ConfigError(errors[0] if errors else f"{_where(path, source)}: bad value {value!r}")
+    if origin is typing.Literal:
+        if value not in args:
+            raise ConfigError(f"{_where(path, source)} must be one of {list(args)}, got {value!r}")
+        return value
+    if origin in (tuple, list):
+        if not isinstance(value, (list, tuple)):
+            raise ConfigError(f"{_where(path, source)} must be a list, got {value!r}")
+        if origin is tuple and len(args) == 2 and args[1] is Ellipsis:
+            return tuple(_convert(args[0], v, f"{path}[{i}]", source) for i, v in enumerate(value))
+        if origin is tuple and args:
+            if len(args) != len(value):
+                raise ConfigError(f"{_where(path, source)} needs {len(args)} items, got {value!r}")
+            return tuple(_convert(a, v, f"{path}[{i}]", source) for i, (a, v) in
+                         enumerate(zip(args, value, strict=True)))
+        inner = args[0] if args else Any
+        return tuple(_convert(inner, v, f"{path}[{i}]", source) for i, v in enumerate(value))
+    if origin is dict:
+        if not isinstance(value, dict):
+            raise ConfigError(f"{_where(path, source)} must be a mapping, got {value!r}")
+        return dict(value)
+    if tp is float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ConfigError(f"{_where(path, source)} must be a number, got {value!r}")
+        return float(value)
+    if tp is int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise ConfigError(f"{_where(path, source)} must be an integer, got {value!r}")
+        return value
+    if tp is bool:
+        if not isinstance(value, bool):
+            raise ConfigError(f"{_where(path, source)} must be true or false, got {value!r}")
+        return value
+    if tp is str:
+        if not isinstance(value, str):
+            raise ConfigError(f"{_where(path, source)} must be a string, got {value!r}")
+        return value
+    return value
+
+
+def from_dict(cls: type[T], data: dict[str, Any], *, source: str | None = None,
+              prefix: str = "") -> T:
+    """Build the frozen dataclass ``cls`` from ``data``; missing keys take the field defaults.
+
+    Args:
+        cls: A dataclass type (nested dataclass fields are built recursively).
+        data: Plain data, e.g. from ``yaml.safe_load``.
+        source: The file the data came from, named in errors.
+        prefix: Key path of ``data`` inside the whole config, named in errors.
+
+    Raises:
+        ConfigError: An unknown key, or a value of the wrong type; the message names both the
+            dotted key path and ``source``.
+    """
+    if not dataclasses.is_dataclass(cls):
+        raise TypeError(f"{cls!r} is not a dataclass")
+    hints = typing.get_type_hints(cls)
+    fields = {f.name: f for f in dataclasses.fields(cls) if f.init}
+    unknown = sorted(set(data) - set(fields))
+    if unknown:
+        key = f"{prefix}.{unknown[0]}" if prefix else unknown[0]
+        raise ConfigError(f"unknown config key {_where(key, source)}; "
+                          f"valid keys here: {sorted(fields)}")
+    kwargs = {}
+    for name, value in data.items():
+        path = f"{prefix}.{name}" if prefix else name
+        kwargs[name] = _convert(hints[name], value, path, source)
+    try:
+        return cls(**kwargs)
+    except (TypeError, ValueError) as err:
+        if isinstance(err, ConfigError):
+            raise
+        raise ConfigError(f"invalid config{' in ' + source if source else ''}"
+                          f"{' at ' + repr(prefix) if prefix else ''}: {err}") from err
+
+
+def load_yaml(cls: type[T], path: str | Path) -> T:
+    """Read a YAML file with ``safe_load`` and build ``cls`` from it (see :func:`from_dict`).
+
+    Raises:
+        ConfigError: The file is missing, is not a YAML mapping, or holds a bad key or value.
+    """
+    path = Path(path)
+    try:
+        text = path.read_text()
+    except OSError as err:
+        raise ConfigError(f"cannot read config file {path}: {err.strerror}") from err
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as err:
+        raise ConfigError(f"{path} is not valid YAML: {err}") from err
+    if data is None:
+        data = {}
+    if not isinstance(data, dict):
+        raise ConfigError(f"{path} must hold a YAML mapping at the top level")
+    return from_dict(cls, data, source=str(path))
+
+
+def to_dict(config: Any) -> Any:
+    """Turn a config dataclass tree into plain YAML-safe data (tuples become lists)."""
+    if dataclasses.is_dataclass(config) and not isinstance(config, type):
+        return {f.name: to_dict(getattr(config, f.name)) for f in dataclasses.fields(config)}
+    if isinstance(config, (list, tuple)):
+        return [to_dict(v) for v in config]
+    if isinstance(config, dict):
+        return {k: to_dict(v) for k, v in config.items()}
+    return config

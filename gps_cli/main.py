@@ -1,0 +1,31 @@
+"""Entry point of the ``gps`` command; each subcommand lives in its own module."""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+__all__ = ["main"]
+
+# subcommand -> (module, help). Each module defines ``add_arguments(parser)`` and ``run(args)``.
+_COMMANDS: dict[str, tuple[str, str]] = {
+    "check-env": ("gps_cli.check_env", "scripted grasp of every object; prints the outcome table"),
+    "bench": ("gps_cli.bench", "benchmarks (env, core); prints JSON with --json"),
+}
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Parse ``argv`` and run the chosen subcommand; returns the exit status."""
+    parser = argparse.ArgumentParser(prog="gps", description="Guided policy search for grasping.")
+    sub = parser.add_subparsers(dest="command", required=True)
+    for name, (module, help_text) in _COMMANDS.items():
+        sp = sub.add_parser(name, help=help_text)
+        sp.set_defaults(_module=module)
+        importlib.import_module(module).add_arguments(sp)
+    args = parser.parse_args(argv)
+    return int(importlib.import_module(args._module).run(args) or 0)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
