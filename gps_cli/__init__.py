@@ -1,1 +1,1 @@
-"""The ``gps`` command line: glue between the simulator-free core (``gps``), ``envs`` and ``models``."""
+"""The ``gps`` command line: glue between the core (``gps``), ``envs`` and ``models``."""

@@ -11,7 +11,7 @@ __all__ = ["main"]
 # subcommand -> (module, help). Each module defines ``add_arguments(parser)`` and ``run(args)``.
 _COMMANDS: dict[str, tuple[str, str]] = {
     "check-env": ("gps_cli.check_env", "scripted grasp of every object; prints the outcome table"),
-    "bench": ("gps_cli.bench", "benchmarks (env, core); prints JSON with --json"),
+    "bench": ("gps_cli.bench", "speed benchmarks (env, core); one JSON object with --json"),
 }
 
 

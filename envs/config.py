@@ -1,0 +1,129 @@
+"""Typed configuration of the grasping world (frozen dataclasses; loaded from YAML by the runs)."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+__all__ = ["CameraConfig", "ConditionConfig", "WorldConfig"]
+
+
+@dataclass(frozen=True)
+class CameraConfig:
+    """A fixed off-screen RGB camera looking at the workspace."""
+
+    width: int = 64
+    """Image width in pixels. 64 (not the seed's 150) because the CNN trains ~8x faster at
+    64x64 on a CPU and the object still spans ~10 pixels."""
+    height: int = 64
+    """Image height in pixels."""
+    eye: tuple[float, float, float] = (1.00, -0.45, 0.25)
+    """Camera position in the robot base frame, metres."""
+    target: tuple[float, float, float] = (0.66, -0.50, -0.08)
+    """Point the camera looks at, metres."""
+    up: tuple[float, float, float] = (0.0, 0.0, 1.0)
+    """Up vector of the image."""
+    fov_deg: float = 50.0
+    """Vertical field of view in degrees."""
+    near: float = 0.05
+    """Near clipping plane, metres."""
+    far: float = 3.0
+    """Far clipping plane, metres."""
+
+    def __post_init__(self) -> None:
+        for name in ("width", "height"):
+            value = getattr(self, name)
+            if not 8 <= value <= 1024:
+                raise ValueError(f"camera.{name} must be in [8, 1024] pixels, got {value}")
+        if not 1.0 < self.fov_deg < 170.0:
+            raise ValueError(f"camera.fov_deg must be in (1, 170), got {self.fov_deg}")
+        if not 0.0 < self.near < self.far:
+            raise ValueError(f"camera needs 0 < near < far, got near={self.near} far={self.far}")
+
+
+@dataclass(frozen=True)
+class ConditionConfig:
+    """One training or test condition: an object, its pose on the table and the arm's start."""
+
+    object: str = "cube"
+    """Object name (see ``envs.objects.OBJECT_NAMES``) or a path to an OBJ/STL/URDF file."""
+    position: tuple[float, float] = (0.68, -0.50)
+    """Object centre (x, y) on the table in the robot base frame, metres."""
+    yaw: float = 0.0
+    """Object yaw about the vertical axis, radians."""
+    initial_joints: tuple[float, ...] | None = None
+    """Right-arm start configuration (7 joint angles, rad); ``None`` uses the world's default."""
+    posture_error: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    """Error (dx, dy in metres, dyaw in radians) of the object pose the grasp planner is given
+    (seed 002 §IV-C robustness experiment); the object itself stays at ``position``/``yaw``."""
+
+    def __post_init__(self) -> None:
+        if self.initial_joints is not None and len(self.initial_joints) != 7:
+            raise ValueError("condition.initial_joints needs 7 joint angles, got "
+                             f"{len(self.initial_joints)}")
+        values = (*self.position, self.yaw, *self.posture_error, *(self.initial_joints or ()))
+        if not all(math.isfinite(v) for v in values):
+            raise ValueError(f"condition for {self.object!r} has a non-finite number")
+
+
+@dataclass(frozen=True)
+class WorldConfig:
+    """The grasping world: timing, object properties, gripper and episode phases."""
+
+    control_hz: float = 40.0
+    """Torque control rate (seed 002 §IV: 40 Hz)."""
+    physics_hz: float = 240.0
+    """Physics rate; ``physics_hz / control_hz`` substeps run inside each control step."""
+    episode_steps: int = 100
+    """Control steps of policy torques per episode (seed 002 §IV: 100)."""
+    object_size: float = 0.036
+    """Largest extent of every object, metres (seed 002 §IV-B: 3.6 cm)."""
+    object_mass: float = 0.1
+    """Object mass, kg."""
+    object_friction: float = 1.0
+    """Lateral friction of the objects."""
+    finger_friction: float = 1.5
+    """Lateral friction of the gripper's finger pads."""
+    grip_force: float = 20.0
+    """Force of each finger when the gripper closes, newtons."""
+    close_seconds: float = 0.5
+    """Duration of the gripper-closing phase after the policy's steps."""
+    retract_seconds: float = 1.5
+    """Duration of the retraction to the start pose, seconds."""
+    hold_height: float = 0.05
+    """After the retraction the object must be this far above its resting height, metres."""
+    table_top: float = -0.18
+    """Height of the table top in the robot base frame, metres."""
+    default_joints: tuple[float, ...] = (0.45, -0.70, 0.0, 1.25, 0.0, 1.02, 0.45)
+    """Right-arm start configuration when a condition does not give one, rad."""
+    robot_visual: str = "simplified"
+    """Robot geometry drawn by the camera: ``simplified`` (decimated, cached), ``full``
+    (the DAE meshes; ~35x slower frames) or ``none``."""
+    camera: CameraConfig = field(default_factory=CameraConfig)
+    """The fixed workspace camera."""
+
+    def __post_init__(self) -> None:
+        if self.control_hz <= 0 or self.physics_hz <= 0:
+            raise ValueError("world.control_hz and world.physics_hz must be positive")
+        ratio = self.physics_hz / self.control_hz
+        if abs(ratio - round(ratio)) > 1e-9 or ratio < 1:
+            raise ValueError(f"world.physics_hz ({self.physics_hz}) must be a whole multiple of "
+                             f"world.control_hz ({self.control_hz})")
+        if self.episode_steps < 1:
+            raise ValueError(f"world.episode_steps must be >= 1, got {self.episode_steps}")
+        if not 0.005 < self.object_size <= 0.3:
+            raise ValueError(f"world.object_size must be in (0.005, 0.3] m, got {self.object_size}")
+        if self.object_mass <= 0:
+            raise ValueError(f"world.object_mass must be positive, got {self.object_mass}")
+        if self.grip_force <= 0:
+            raise ValueError(f"world.grip_force must be positive, got {self.grip_force}")
+        if len(self.default_joints) != 7:
+            raise ValueError("world.default_joints needs 7 joint angles")
+        if self.robot_visual not in ("simplified", "full", "none"):
+            raise ValueError("world.robot_visual must be 'simplified', 'full' or 'none', got "
+                             f"{self.robot_visual!r}")
+
+    @property
+    def substeps(self) -> int:
+        """Physics steps per control step."""
+        return round(self.physics_hz / self.control_hz)

@@ -1,0 +1,97 @@
+"""``BaxterGrasp-v0``: the grasping world as a Gymnasium environment (for model-free baselines).
+
+Observation: ``{"image": (H, W, 3) uint8, "state": (32,) float64}``; action: the 7 right-arm
+torques within the URDF effort limits (added on top of gravity compensation). Reward is the
+negative of seed 002 eq. (1) without the grasp term at every step; on the last step the
+episode ends, the gripper closes and the arm retracts, ``info["success"]`` reports the grasp and
+the reward adds ``-w_g·C_grasp`` (C_grasp = −10 success, +1 failure).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+from envs.config import CameraConfig, ConditionConfig, WorldConfig
+from envs.world import STATE_SLICES, GraspWorld
+
+__all__ = ["BaxterGraspEnv"]
+
+
+class BaxterGraspEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
+    """One-object grasping task with the seed's 100-step torque episodes.
+
+    Args:
+        object: Object name or mesh/URDF path.
+        position: Object (x, y) on the table, metres.
+        yaw: Object yaw, radians.
+        image_size: Camera resolution (square), pixels.
+        position_noise: Std of a Gaussian offset of the object's (x, y) drawn at each reset
+            (0 keeps the nominal condition), metres.
+        world: Further world parameters (a :class:`~envs.config.WorldConfig`).
+        cost_weights: ``(w_l2, w_log, alpha, w_u, w_g)`` of seed 002 eq. (1)-(2).
+    """
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 40}
+
+    def __init__(self, object: str = "cube", position: tuple[float, float] = (0.68, -0.50),
+                 yaw: float = 0.0, image_size: int = 64, position_noise: float = 0.0,
+                 world: WorldConfig | None = None,
+                 cost_weights: tuple[float, float, float, float, float] = (
+                     1.0, 1.0, 1e-5, 1e-3, 1.0),
+                 render_mode: str | None = "rgb_array"):
+        base = world or WorldConfig()
+        cam = CameraConfig(**{**base.camera.__dict__, "width": image_size, "height": image_size})
+        self._config = WorldConfig(**{**base.__dict__, "camera": cam})
+        self._nominal = ConditionConfig(object, position=position, yaw=yaw)
+        self._position_noise = float(position_noise)
+        self.world = GraspWorld(self._config, [self._nominal])
+        self.render_mode = render_mode
+        self.cost_weights = cost_weights
+        effort = self.world.robot.effort.astype(np.float32)
+        self.action_space = gym.spaces.Box(-effort, effort, dtype=np.float32)
+        self.observation_space = gym.spaces.Dict({
+            "image": gym.spaces.Box(0, 255, (image_size, image_size, 3), dtype=np.uint8),
+            "state": gym.spaces.Box(-np.inf, np.inf, (GraspWorld.dX,), dtype=np.float64),
+        })
+
+    def _obs(self, x: np.ndarray) -> dict[str, np.ndarray]:
+        return {"image": self.world.render(), "state": x}
+
+    def reset(self, *, seed: int | None = None,
+              options: dict[str, Any] | None = None) -> tuple[dict[str, np.ndarray], dict]:
+        """Reset to the nominal condition (with optional placement noise)."""
+        super().reset(seed=seed)
+        if self._position_noise > 0:
+            offset = self.np_random.normal(0.0, self._position_noise, 2)
+            pos = (self._nominal.position[0] + offset[0], self._nominal.position[1] + offset[1])
+            cond = ConditionConfig(self._nominal.object, position=pos, yaw=self._nominal.yaw)
+            self.world.set_condition(0, cond)
+        x = self.world.reset(0)
+        return self._obs(x), {"target_points": self.world.target_points.copy()}
+
+    def step(self, action: np.ndarray) -> tuple[dict[str, np.ndarray], float, bool, bool, dict]:
+        """One 40 Hz control step; the last one also closes the gripper and retracts."""
+        w_l2, w_log, alpha, w_u, w_g = self.cost_weights
+        u = np.asarray(action, dtype=np.float64)
+        x = self.world.step(u)
+        d2 = float(np.sum(x[STATE_SLICES["eef"]] ** 2))
+        cost = w_l2 * d2 + w_log * np.log(d2 + alpha) + w_u * float(u @ u)
+        info: dict[str, Any] = {"eef_distance": float(np.sqrt(d2))}
+        terminated = self.world.t >= self._config.episode_steps
+        obs = self._obs(x)
+        if terminated:
+            success = self.world.finish()
+            info["success"] = success
+            cost += w_g * (-10.0 if success else 1.0)
+        return obs, -float(cost), terminated, False, info
+
+    def render(self) -> np.ndarray:
+        """The camera frame, (H, W, 3) uint8."""
+        return self.world.render()
+
+    def close(self) -> None:
+        """Release the PyBullet client."""
+        self.world.close()

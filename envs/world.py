@@ -1,0 +1,271 @@
+"""The grasping world of seed 002: a torque-controlled Baxter, a table, objects and a camera.
+
+One :class:`GraspWorld` holds one PyBullet client with every object its conditions need.
+Objects not in play rest on the floor far from the table, so switching conditions is a
+``restoreState`` of a state saved once per condition (~0.01 ms) rather than a reload.
+
+An episode (seed 002 §III-C): ``episode_steps`` control steps of policy torques at
+``control_hz`` (``physics_hz / control_hz`` physics substeps each), then :meth:`finish` closes
+the gripper, retracts the arm to its start pose and reports success: the object is still held.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import pybullet as p
+
+from envs.camera import Camera
+from envs.config import ConditionConfig, WorldConfig
+from envs.grasp_posture import grasp_posture
+from envs.objects import LoadedObject, ObjectSpec, load_object
+from envs.robot import BaxterArm
+
+__all__ = ["GraspWorld", "STATE_SLICES"]
+
+STATE_SLICES = {"q": slice(0, 7), "qdot": slice(7, 14), "eef": slice(14, 23),
+                "eef_vel": slice(23, 32)}
+"""Layout of the state ``x = [q (7), q̇ (7), eef − grasp posture (9), eef velocity (9)]``."""
+
+_FLOOR = -0.93  # floor height under Baxter's pedestal, metres
+_TABLE_CENTER = (0.75, -0.40)
+_TABLE_HALF = (0.35, 0.50, 0.02)
+
+
+@dataclass
+class _Condition:
+    config: ConditionConfig
+    obj: LoadedObject
+    initial_joints: np.ndarray
+    target: np.ndarray  # grasp posture, 3 points (9,)
+    rest_z: float
+    state_id: int = -1
+
+
+class GraspWorld:
+    """Baxter grasping world with fixed conditions.
+
+    Args:
+        config: World parameters.
+        conditions: The conditions an episode can start from (object, pose, start joints).
+
+    Raises:
+        ValueError: No condition, an unknown object name, or bad values (named in the message).
+    """
+
+    dX = 32
+    dU = 7
+
+    def __init__(self, config: WorldConfig, conditions: Sequence[ConditionConfig]):
+        if not conditions:
+            raise ValueError("GraspWorld needs at least one condition")
+        self.config = config
+        self.client = p.connect(p.DIRECT)
+        c = self.client
+        p.setGravity(0, 0, -9.81, physicsClientId=c)
+        p.setTimeStep(1.0 / config.physics_hz, physicsClientId=c)
+        p.setPhysicsEngineParameter(deterministicOverlappingPairs=1, physicsClientId=c)
+        self._build_scene()
+        self.robot = BaxterArm(c, visual=config.robot_visual,
+                               finger_friction=config.finger_friction)
+        self.camera = Camera(config.camera, c)
+        self._objects: dict[ObjectSpec, LoadedObject] = {}
+        self.conditions = [self._add_condition(cc) for cc in conditions]
+        for cond in self.conditions:
+            self._save_condition_state(cond)
+        self._active = 0
+        self.t = 0
+        self._ready = False
+
+    # --- scene -----------------------------------------------------------------------------
+    def _build_scene(self) -> None:
+        c = self.client
+        floor = p.createCollisionShape(p.GEOM_PLANE, physicsClientId=c)
+        p.createMultiBody(0, floor, basePosition=(0, 0, _FLOOR), physicsClientId=c)
+        half = _TABLE_HALF
+        top = self.config.table_top
+        col = p.createCollisionShape(p.GEOM_BOX, halfExtents=half, physicsClientId=c)
+        vis = p.createVisualShape(p.GEOM_BOX, halfExtents=half, rgbaColor=(0.55, 0.42, 0.3, 1),
+                                  physicsClientId=c)
+        self.table = p.createMultiBody(0, col, vis, physicsClientId=c,
+                                       basePosition=(*_TABLE_CENTER, top - half[2]))
+
+    def _object(self, name: str) -> LoadedObject:
+        cfg = self.config
+        spec = ObjectSpec(name, size=cfg.object_size, mass=cfg.object_mass,
+                          lateral_friction=cfg.object_friction)
+        if spec not in self._objects:
+            park = (5.0 + 0.5 * len(self._objects), 5.0, _FLOOR)
+            self._objects[spec] = load_object(spec, self.client, position=park)
+        return self._objects[spec]
+
+    def _add_condition(self, cc: ConditionConfig) -> _Condition:
+        obj = self._object(cc.object)
+        q0 = np.array(cc.initial_joints if cc.initial_joints is not None
+                      else self.config.default_joints)
+        if np.any(q0 < self.robot.lower) or np.any(q0 > self.robot.upper):
+            raise ValueError(f"initial_joints {q0.tolist()} of the condition for {cc.object!r} "
+                             "lie outside the URDF joint limits")
+        dx, dy, dyaw = cc.posture_error
+        height = 2.0 * float(obj.half_extents[2])
+        target = grasp_posture(np.array([cc.position[0] + dx, cc.position[1] + dy]),
+                               cc.yaw + dyaw, height, obj.primitive, self.config.table_top)
+        rest_z = self.config.table_top + obj.bottom_offset
+        return _Condition(cc, obj, q0, target, rest_z)
+
+    def _save_condition_state(self, cond: _Condition) -> None:
+        """Place the condition's objects and arm, let contacts settle, and save the state."""
+        c = self.client
+        for k, obj in enumerate(self._objects.values()):
+            if obj is cond.obj:
+                pos = (*cond.config.position, cond.rest_z)
+                quat = p.getQuaternionFromEuler((0, 0, cond.config.yaw))
+            else:
+                pos = (5.0 + 0.5 * k, 5.0, _FLOOR + obj.bottom_offset)
+                quat = (0, 0, 0, 1)
+            p.resetBasePositionAndOrientation(obj.body_id, pos, quat, physicsClientId=c)
+            p.resetBaseVelocity(obj.body_id, (0, 0, 0), (0, 0, 0), physicsClientId=c)
+        self.robot.reset_joints(cond.initial_joints)
+        for _ in range(self.config.substeps * 4):
+            self.robot.apply_torque(np.zeros(7))
+            p.stepSimulation(physicsClientId=c)
+        self.robot.reset_joints(cond.initial_joints)
+        cond.state_id = p.saveState(physicsClientId=c)
+
+    def set_condition(self, index: int, config: ConditionConfig) -> None:
+        """Replace condition ``index`` (e.g. a new object placement for an evaluation trial).
+
+        Cheap when the object is already loaded; a new object invalidates every saved state
+        (they do not know its body), so all conditions are saved again.
+        """
+        if not 0 <= index < len(self.conditions):
+            raise ValueError(f"condition {index} out of range: this world has "
+                             f"{len(self.conditions)} conditions")
+        n_objects = len(self._objects)
+        cond = self._add_condition(config)
+        old = self.conditions[index]
+        self.conditions[index] = cond
+        p.removeState(old.state_id, physicsClientId=self.client)
+        stale = self.conditions if len(self._objects) != n_objects else [cond]
+        for c in stale:
+            if c.state_id >= 0:
+                p.removeState(c.state_id, physicsClientId=self.client)
+            self._save_condition_state(c)
+        self._ready = False
+
+    # --- episode ---------------------------------------------------------------------------
+    @property
+    def condition(self) -> int:
+        """Index of the condition of the current episode."""
+        return self._active
+
+    @property
+    def target_points(self) -> np.ndarray:
+        """The grasp posture of the current condition, 3 points (9,), metres."""
+        return self.conditions[self._active].target
+
+    @property
+    def object_id(self) -> int:
+        """PyBullet body id of the object in play."""
+        return self.conditions[self._active].obj.body_id
+
+    def reset(self, condition: int = 0) -> np.ndarray:
+        """Start an episode from ``condition``; returns the state x (32,)."""
+        if not 0 <= condition < len(self.conditions):
+            raise ValueError(f"condition {condition} out of range: this world has "
+                             f"{len(self.conditions)} conditions")
+        self._active = condition
+        p.restoreState(self.conditions[condition].state_id, physicsClientId=self.client)
+        self.robot.release_position()
+        self.robot.set_gripper(closed=False)
+        self.t = 0
+        self._ready = True
+        return self.state()
+
+    def state(self) -> np.ndarray:
+        """``x = [q, q̇, eef − grasp posture, eef velocity]`` (32,); see :data:`STATE_SLICES`."""
+        q, qd = self.robot.joint_state()
+        points, velocity = self.robot.eef_points_and_velocity()
+        return np.concatenate([q, qd, points - self.target_points, velocity])
+
+    def eef_points(self) -> np.ndarray:
+        """Current 3 end-effector points (9,), metres (cost ingredient)."""
+        return self.robot.eef_points_and_velocity()[0]
+
+    def check_action(self, u: np.ndarray) -> np.ndarray:
+        """Validate a torque command; returns it as float64 (7,).
+
+        Raises:
+            ValueError: Wrong shape, a non-finite value, or a torque beyond a joint's effort
+                limit (the message names the joint).
+        """
+        u = np.asarray(u, dtype=np.float64)
+        if u.shape != (7,):
+            raise ValueError(f"action must have shape (7,) (right-arm torques), got {u.shape}")
+        if not np.all(np.isfinite(u)):
+            raise ValueError(f"action has a non-finite torque: {u.tolist()}")
+        over = np.abs(u) > self.robot.effort * (1 + 1e-6)
+        if np.any(over):
+            from envs.robot import ARM_JOINTS
+            j = int(np.argmax(over))
+            raise ValueError(f"torque {u[j]:.3g} Nm on {ARM_JOINTS[j]} exceeds its effort "
+                             f"limit ±{self.robot.effort[j]:g} Nm")
+        return u
+
+    def step(self, u: np.ndarray) -> np.ndarray:
+        """Apply torques ``u`` (7,) for one control step; returns the new state (32,)."""
+        if not self._ready:
+            raise RuntimeError("call reset() before step()")
+        if self.t >= self.config.episode_steps:
+            raise RuntimeError(f"episode is over after {self.config.episode_steps} steps: "
+                               "call finish() or reset()")
+        u = self.check_action(u)
+        for _ in range(self.config.substeps):
+            self.robot.apply_torque(u)
+            p.stepSimulation(physicsClientId=self.client)
+        self.t += 1
+        return self.state()
+
+    def render(self) -> np.ndarray:
+        """The camera frame, (H, W, 3) uint8."""
+        return self.camera.render()
+
+    def finish(self) -> bool:
+        """Close the gripper, retract the arm to its start pose; True if the object is held."""
+        if not self._ready:
+            raise RuntimeError("call reset() before finish()")
+        cfg, c = self.config, self.client
+        cond = self.conditions[self._active]
+        q_hold, _ = self.robot.joint_state()
+        self.robot.hold_position(q_hold)
+        self.robot.set_gripper(closed=True, force=cfg.grip_force)
+        for _ in range(int(cfg.close_seconds * cfg.physics_hz)):
+            p.stepSimulation(physicsClientId=c)
+        n = int(cfg.retract_seconds * cfg.physics_hz)
+        for i in range(n):
+            s = min(1.0, 1.25 * (i + 1) / n)  # reach the start pose, then hold it
+            s = 0.5 - 0.5 * math.cos(math.pi * s)
+            self.robot.hold_position((1 - s) * q_hold + s * cond.initial_joints)
+            p.stepSimulation(physicsClientId=c)
+        self._ready = False
+        return self.object_held()
+
+    def object_held(self) -> bool:
+        """True if the object touches a finger, not the table, and is lifted ``hold_height``."""
+        c, body = self.client, self.object_id
+        z = p.getBasePositionAndOrientation(body, physicsClientId=c)[0][2]
+        lifted = z > self.conditions[self._active].rest_z + self.config.hold_height
+        on_table = bool(p.getContactPoints(body, self.table, physicsClientId=c))
+        touching = any(p.getContactPoints(body, self.robot.body, linkIndexB=link,
+                                          physicsClientId=c)
+                       for link in self.robot.finger_links)
+        return bool(lifted and touching and not on_table)
+
+    def close(self) -> None:
+        """Disconnect the PyBullet client."""
+        if self.client >= 0:
+            p.disconnect(self.client)
+            self.client = -1

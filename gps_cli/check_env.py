@@ -1,0 +1,40 @@
+"""``gps check-env``: a scripted grasp of every object, printed as an outcome table."""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+from tqdm import tqdm
+
+from envs.config import ConditionConfig, WorldConfig
+from envs.objects import OBJECT_NAMES
+from envs.scripted import scripted_grasp_success
+from envs.world import GraspWorld
+
+__all__ = ["add_arguments", "run"]
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Options of ``gps check-env``."""
+    parser.add_argument("objects", nargs="*", default=list(OBJECT_NAMES),
+                        help="object names or OBJ/STL/URDF paths (default: the six objects)")
+    parser.add_argument("--size", type=float, default=0.036, help="object size in metres")
+
+
+def run(args: argparse.Namespace) -> int:
+    """Grasp each object once from the nominal posture; exit 1 if any grasp fails."""
+    start = time.perf_counter()
+    world = GraspWorld(WorldConfig(object_size=args.size),
+                       [ConditionConfig(name) for name in args.objects])
+    rows = []
+    for i, name in enumerate(tqdm(args.objects, desc="scripted grasps", unit="object")):
+        rows.append((name, scripted_grasp_success(world, i)))
+    world.close()
+    width = max(len("object"), *(len(n) for n, _ in rows))
+    print(f"\n| {'object':<{width}} | success |\n|{'-' * (width + 2)}|---------|")
+    for name, ok in rows:
+        print(f"| {name:<{width}} | {'yes' if ok else 'NO':<7} |")
+    n_ok = sum(ok for _, ok in rows)
+    print(f"\n{n_ok}/{len(rows)} grasped in {time.perf_counter() - start:.1f} s")
+    return 0 if n_ok == len(rows) else 1

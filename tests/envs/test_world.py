@@ -1,0 +1,128 @@
+import numpy as np
+import pybullet as p
+import pytest
+
+from envs.config import ConditionConfig, WorldConfig
+from envs.objects import OBJECT_NAMES
+from envs.scripted import scripted_grasp_success
+from envs.world import STATE_SLICES, GraspWorld
+
+
+@pytest.mark.parametrize("index,name", list(enumerate(OBJECT_NAMES)))
+def test_scripted_grasp_holds_each_object(six_object_world, index, name):
+    assert scripted_grasp_success(six_object_world, index), f"scripted grasp dropped {name}"
+
+
+def test_grasp_that_never_approaches_fails(six_object_world):
+    # same controller, but its grasp pose 12 cm above the object: the gripper closes on air
+    assert not scripted_grasp_success(six_object_world, 1, target_offset=(0.0, 0.0, 0.12))
+
+
+def test_grasp_beside_the_object_fails(six_object_world):
+    assert not scripted_grasp_success(six_object_world, 1, target_offset=(0.0, 0.06, 0.0))
+
+
+def test_objects_rest_still_on_the_table(six_object_world):
+    world = six_object_world
+    for i, name in enumerate(OBJECT_NAMES):
+        world.reset(i)
+        body = world.object_id
+        start = np.array(p.getBasePositionAndOrientation(body, physicsClientId=world.client)[0])
+        for _ in range(40):  # 1 s with the arm hovering above
+            world.step(np.zeros(7))
+        end = np.array(p.getBasePositionAndOrientation(body, physicsClientId=world.client)[0])
+        assert np.linalg.norm(end - start) < 1e-3, f"{name} drifted {end - start}"
+        contacts = p.getContactPoints(body, world.table, physicsClientId=world.client)
+        assert contacts, f"{name} does not touch the table"
+        depth = -min(c[8] for c in contacts)  # contactDistance < 0 is penetration
+        assert depth < 1e-3, f"{name} sinks {depth * 1e3:.2f} mm into the table"
+
+
+def test_gravity_compensation_holds_the_arm(six_object_world):
+    world = six_object_world
+    x0 = world.reset(0)
+    for _ in range(80):  # 2 s of zero policy torque
+        x = world.step(np.zeros(7))
+    assert np.max(np.abs(x[:7] - x0[:7])) < 1e-6
+
+
+def test_torque_moves_the_joint_it_is_applied_to(six_object_world):
+    world = six_object_world
+    x0 = world.reset(0)
+    u = np.zeros(7)
+    u[6] = 1.0  # right_w2
+    for _ in range(4):
+        x = world.step(u)
+    dq = x[:7] - x0[:7]
+    assert dq[6] > 1e-3
+    assert np.argmax(np.abs(dq)) == 6
+
+
+def test_state_layout_and_eef_velocity(six_object_world):
+    world = six_object_world
+    x = world.reset(2)
+    assert x.shape == (32,)
+    np.testing.assert_allclose(x[STATE_SLICES["eef"]], world.eef_points() - world.target_points)
+    u = np.random.default_rng(0).uniform(-2, 2, 7)
+    for _ in range(3):
+        world.step(u)
+    before = world.eef_points()
+    v_mid = world.step(u)[STATE_SLICES["eef_vel"]]
+    world.step(u)
+    # central difference of the points over two control steps ≈ the reported velocity
+    fd = (world.eef_points() - before) / (2 / world.config.control_hz)
+    assert np.linalg.norm(fd) > 0.05
+    assert np.linalg.norm(fd - v_mid) < 0.05 * np.linalg.norm(fd)
+
+
+def test_same_actions_same_rollout(six_object_world):
+    world = six_object_world
+    u = np.random.default_rng(3).uniform(-5, 5, (30, 7))
+    runs = []
+    for _ in range(2):
+        world.reset(4)
+        runs.append(np.array([world.step(ut) for ut in u]))
+    np.testing.assert_array_equal(runs[0], runs[1])
+    other = GraspWorld(WorldConfig(), [ConditionConfig("nut")])
+    other.reset(0)
+    third = np.array([other.step(ut) for ut in u])
+    other.close()
+    np.testing.assert_allclose(third, runs[0], atol=1e-9)
+
+
+def test_posture_error_shifts_the_target():
+    cfg = WorldConfig(robot_visual="none")
+    world = GraspWorld(cfg, [ConditionConfig("cube"),
+                             ConditionConfig("cube", posture_error=(0.01, 0.0, 0.0))])
+    shift = world.conditions[1].target - world.conditions[0].target
+    np.testing.assert_allclose(shift, np.tile([0.01, 0.0, 0.0], 3), atol=1e-12)
+    world.set_condition(1, ConditionConfig("sphere", position=(0.70, -0.45)))
+    world.reset(1)
+    pos = p.getBasePositionAndOrientation(world.object_id, physicsClientId=world.client)[0]
+    np.testing.assert_allclose(pos[:2], (0.70, -0.45), atol=1e-4)
+    world.reset(0)  # the older condition still restores after a new object was loaded
+    pos = p.getBasePositionAndOrientation(world.object_id, physicsClientId=world.client)[0]
+    np.testing.assert_allclose(pos[:2], (0.68, -0.50), atol=1e-4)
+    world.close()
+
+
+@pytest.mark.parametrize("action,match", [
+    (np.full(7, np.nan), "non-finite"),
+    (np.zeros(6), "shape"),
+    (np.array([0, 0, 0, 0, 0, 0, 99.0]), "right_w2"),
+])
+def test_bad_actions_are_rejected(six_object_world, action, match):
+    six_object_world.reset(0)
+    with pytest.raises(ValueError, match=match):
+        six_object_world.step(action)
+
+
+def test_bad_world_inputs_are_clear():
+    with pytest.raises(ValueError, match="teapot"):
+        GraspWorld(WorldConfig(robot_visual="none"), [ConditionConfig("teapot")])
+    with pytest.raises(ValueError, match="object_size"):
+        WorldConfig(object_size=-1.0)
+    with pytest.raises(ValueError, match="initial_joints"):
+        ConditionConfig("cube", initial_joints=(0.0, 1.0))
+    with pytest.raises(FileNotFoundError, match="missing.obj"):
+        GraspWorld(WorldConfig(robot_visual="none"), [ConditionConfig("/nonexistent/missing.obj")])
