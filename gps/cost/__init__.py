@@ -1,0 +1,16 @@
+"""Costs with analytic derivatives (seed 002 eq. (1)-(2)) and their quadratic models."""
+
+from gps.cost.base import Cost, CostApprox, Ramp, SumCost, ramp_weights
+from gps.cost.quadratic import QuadraticCost, expected_cost, quadratic_expansion
+from gps.cost.terms import (
+    ActionCost,
+    ActionCostConfig,
+    EndEffectorCost,
+    EndEffectorCostConfig,
+    GraspCost,
+    GraspCostConfig,
+)
+
+__all__ = ["ActionCost", "ActionCostConfig", "Cost", "CostApprox", "EndEffectorCost",
+           "EndEffectorCostConfig", "GraspCost", "GraspCostConfig", "QuadraticCost", "Ramp",
+           "SumCost", "expected_cost", "quadratic_expansion", "ramp_weights"]

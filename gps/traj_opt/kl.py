@@ -1,0 +1,59 @@
+"""KL divergence between linear-Gaussian controllers, and its quadratic cost model."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from gps.controllers.linear_gaussian import LinearGaussianController
+from gps.cost.quadratic import QuadraticCost
+
+__all__ = ["kl_divergence", "policy_kl_cost"]
+
+
+def policy_kl_cost(reference: LinearGaussianController) -> QuadraticCost:
+    """Quadratic model of ``−log π̄(u|x)`` (up to a constant) for the reference ``π̄``.
+
+    With ``π̄(u|x) = N(K̄x + k̄, S̄)`` and ``P = S̄⁻¹``:
+    ``PKLm = [[K̄ᵀPK̄, −K̄ᵀP], [−PK̄, P]]``, ``PKLv = [K̄ᵀPk̄, −Pk̄]``, constant ``½k̄ᵀPk̄``
+    (REFERENCE.md "KL-augmented cost"; Montgomery & Levine 2016, eq. (5)).
+
+    Returns:
+        The model in ``[x; u]``, shapes (T, D, D), (T, D), (T,).
+    """
+    K, k, P = reference.K, reference.k, reference.inv_pol_covar
+    T, dU, dX = K.shape
+    PK = P @ K
+    Pk = np.einsum("tij,tj->ti", P, k)
+    Cm = np.empty((T, dX + dU, dX + dU))
+    Cm[:, :dX, :dX] = np.swapaxes(K, 1, 2) @ PK
+    Cm[:, :dX, dX:] = -np.swapaxes(PK, 1, 2)
+    Cm[:, dX:, :dX] = -PK
+    Cm[:, dX:, dX:] = P
+    cv = np.concatenate([np.einsum("tux,tu->tx", K, Pk), -Pk], axis=1)
+    return QuadraticCost(Cm, cv, 0.5 * np.sum(k * Pk, axis=1))
+
+
+def kl_divergence(mu: np.ndarray, sigma: np.ndarray, new: LinearGaussianController,
+                  reference: LinearGaussianController) -> np.ndarray:
+    """Per-step ``E_x[KL(new(·|x) ‖ reference(·|x))]`` with ``x ~ N(mu_x, sigma_xx)``.
+
+    Args:
+        mu: Trajectory means (T, dX + dU) (only the state part is read).
+        sigma: Trajectory covariances (T, dX + dU, dX + dU).
+        new: The controller whose trajectory distribution ``mu, sigma`` describe.
+        reference: The controller it is compared to.
+
+    Returns:
+        KL per step, shape (T,).
+    """
+    dX = new.dX
+    mu_x, sigma_x = mu[:, :dX], sigma[:, :dX, :dX]
+    P = reference.inv_pol_covar
+    dK = reference.K - new.K
+    dmean = np.einsum("tux,tx->tu", dK, mu_x) + reference.k - new.k
+    mean_term = np.einsum("ti,tij,tj->t", dmean, P, dmean)
+    spread_term = np.einsum("tij,tjx,txy,tiy->t", P, dK, sigma_x, dK, optimize=True)
+    trace_term = np.einsum("tij,tji->t", P, new.pol_covar)
+    logdet = 2.0 * (np.log(np.diagonal(reference.chol_pol_covar, axis1=1, axis2=2)).sum(1)
+                    - np.log(np.diagonal(new.chol_pol_covar, axis1=1, axis2=2)).sum(1))
+    return 0.5 * (trace_term + mean_term + spread_term - new.dU + logdet)
