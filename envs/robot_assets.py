@@ -2,9 +2,10 @@
 
 The tiny renderer's cost scales with triangles: Baxter's DAE visual meshes (~390 k triangles)
 make a 64×64 frame ~35× dearer than the same scene without the robot. ``baxter_urdf_path``
-therefore offers a "simplified" URDF whose visual meshes are decimated copies (quadric edge
-collapse, fast-simplification) of each link's collision mesh where it has one, else of its
-visual mesh, keeping every visual's origin, scale and colour; collision geometry, joints,
+therefore offers a "simplified" URDF whose visual meshes are decimated copies (vertex
+clustering, then quadric edge collapse with fast-simplification; ~1.6 k triangles in all, 0.4 %
+of the original) of each link's collision mesh where it has one, else of its visual mesh,
+keeping every visual's origin, scale and colour; collision geometry, joints,
 limits and inertias are untouched. Every mesh path in the generated URDF is absolute, because
 ``package://`` paths only resolve next to the package folder.
 """
@@ -74,7 +75,7 @@ def baxter_urdf_path(visual: str = "simplified") -> Path:
 
     Args:
         visual: ``"full"`` (the shipped URDF; ~90 ms a 64×64 frame), ``"simplified"``
-            (decimated meshes, ~1.3× the cost of a frame without the robot) or ``"none"`` (a
+            (decimated meshes, ~1.5× the cost of a frame without the robot) or ``"none"`` (a
             transparent 0.1 mm box per link: nothing is drawn and loading is fastest — a link
             left without any visual would have its collision shape drawn instead).
 
