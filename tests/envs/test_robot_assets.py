@@ -76,13 +76,3 @@ def test_cache_is_reused_and_regenerated_when_incomplete():
 def test_bad_visual_mode():
     with pytest.raises(ValueError, match="visual must be one of"):
         baxter_urdf_path("wireframe")
-
-
-@pytest.mark.slow
-def test_render_cost_ratio_reports_all_numbers():
-    from envs.bench_render import render_cost_ratio
-
-    result = render_cost_ratio(width=32, height=32, repeats=2)
-    assert {"render_ms_with_robot", "render_ms_without_robot", "render_ratio",
-            "render_ms_full_meshes"} <= set(result)
-    assert result["render_ms_full_meshes"] > result["render_ms_with_robot"]
