@@ -61,7 +61,9 @@ class GaussianMixture:
             max_iterations: int, tolerance: float) -> int:
         """Run EM on ``points`` (P, D); warm-starts when the previous fit had ``K`` clusters.
 
-        A cold start puts the means on ``K`` distinct random points with the data covariance.
+        A cold start puts the means on ``K`` points chosen by k-means++ seeding (each next one
+        drawn with probability proportional to its squared distance to the chosen ones), each
+        with the data covariance.
         A cluster whose total responsibility drops below one point is re-seeded at the point
         the mixture explains worst.
 
@@ -70,7 +72,7 @@ class GaussianMixture:
         """
         P, D = points.shape
         if self.K != K or self.means.shape[1] != D:
-            self.means = points[rng.choice(P, size=K, replace=False)]
+            self.means = _seed_means(points, K, rng)
             self.covars = np.broadcast_to(np.cov(points.T) + self.covariance_regularization
                                           * np.eye(D), (K, D, D)).copy()
             self.log_weights = np.full(K, -np.log(K))
@@ -94,9 +96,10 @@ class GaussianMixture:
         empty = counts < 1.0
         safe = np.maximum(counts, 1e-12)
         means = (resp.T @ points) / safe[:, None]
-        weighted = (resp[:, :, None] * points[:, None, :]).reshape(P, K * D)
-        second = (weighted.T @ points).reshape(K, D, D) / safe[:, None, None]
-        covars = second - means[:, :, None] * means[:, None, :]
+        covars = np.empty((K, D, D))
+        for k in range(K):  # centred per cluster: second moments lose precision on large data
+            centred = points - means[k]
+            covars[k] = (resp[:, k, None] * centred).T @ centred / safe[k]
         covars = 0.5 * (covars + np.swapaxes(covars, 1, 2))
         covars += self.covariance_regularization * np.eye(D)
         if np.any(empty):
@@ -106,3 +109,16 @@ class GaussianMixture:
             counts = np.where(empty, 1.0, counts)
         self.means, self.covars = means, covars
         self.log_weights = np.log(counts / counts.sum())
+
+
+def _seed_means(points: np.ndarray, K: int, rng: np.random.Generator) -> np.ndarray:
+    """k-means++ seeding: ``K`` well-spread points of ``points`` (P, D)."""
+    chosen = [int(rng.integers(len(points)))]
+    nearest = np.sum((points - points[chosen[0]]) ** 2, axis=1)
+    for _ in range(K - 1):
+        total = nearest.sum()
+        index = int(rng.choice(len(points), p=nearest / total)) if total > 0 else \
+            int(rng.integers(len(points)))
+        chosen.append(index)
+        nearest = np.minimum(nearest, np.sum((points - points[index]) ** 2, axis=1))
+    return points[chosen].copy()

@@ -1,0 +1,144 @@
+"""The iteration shared by the GPS algorithms: sample, fit, adapt the step, C-step, S-step."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import NamedTuple
+
+import numpy as np
+
+from gps.agent import Agent, Policy
+from gps.algorithms.config import AlgorithmConfig
+from gps.controllers.linear_gaussian import LinearGaussianController
+from gps.cost.base import Cost
+from gps.cost.quadratic import QuadraticCost, expected_cost, quadratic_expansion
+from gps.dynamics.linear_gaussian import LinearGaussianDynamics, dynamics_points, fit_dynamics
+from gps.dynamics.prior import GMMPrior
+from gps.sample import SampleList
+from gps.traj_opt.lqr import forward_pass
+from gps.traj_opt.optimizer import optimize_trajectory
+from gps.traj_opt.step_size import adapt_step_multiplier, kl_bound
+
+__all__ = ["ConditionFit", "GPSAlgorithm", "IterationInfo", "expected_total_cost"]
+
+
+class ConditionFit(NamedTuple):
+    """What one iteration learned about one condition: fitted dynamics and cost model."""
+
+    dynamics: LinearGaussianDynamics
+    cost: QuadraticCost
+
+
+class IterationInfo(NamedTuple):
+    """Per-condition diagnostics of one iteration, each of shape (conditions,).
+
+    Attributes:
+        sample_cost: Mean total cost of this iteration's samples.
+        success_rate: Fraction of samples the agent flagged successful.
+        step_mult: Step multiplier used by the C-step.
+        kl: KL divergence of the new controller to its reference.
+        eta: Final η of the search.
+    """
+
+    sample_cost: np.ndarray
+    success_rate: np.ndarray
+    step_mult: np.ndarray
+    kl: np.ndarray
+    eta: np.ndarray
+
+
+def expected_total_cost(controller: LinearGaussianController, fit: ConditionFit) -> float:
+    """Expected total cost ``L(controller; dynamics, cost)`` under a fit (Laplace estimate)."""
+    mu, sigma = forward_pass(controller, fit.dynamics)
+    return float(expected_cost(fit.cost, mu, sigma).sum())
+
+
+class GPSAlgorithm:
+    """Local linear-Gaussian controllers improved by KL-constrained LQR on fitted dynamics.
+
+    Subclasses choose what to sample (:meth:`_sampling_policy`), which controller the C-step
+    stays close to (:meth:`_references`) and what follows it (:meth:`_after_c_step`).
+    """
+
+    def __init__(self, agent: Agent, cost: Cost, config: AlgorithmConfig,
+                 initial_controllers: Sequence[LinearGaussianController]):
+        """Start from one initial controller per condition of ``agent``.
+
+        Raises:
+            ValueError: The number or the shapes of the controllers do not match the agent.
+        """
+        if len(initial_controllers) != agent.conditions:
+            raise ValueError(f"need one initial controller per condition ({agent.conditions}), "
+                             f"got {len(initial_controllers)}")
+        for m, controller in enumerate(initial_controllers):
+            expected = (agent.T, agent.dU, agent.dX)
+            if controller.K.shape != expected:
+                raise ValueError(f"initial controller {m}: K must have shape (T, dU, dX) = "
+                                 f"{expected}, got {controller.K.shape}")
+        self.agent, self.cost, self.config = agent, cost, config
+        M = agent.conditions
+        self.controllers = list(initial_controllers)
+        self.step_mult = np.full(M, config.step.initial_step_mult)
+        self.eta = np.ones(M)
+        self.iteration_count = 0
+        self.rng = np.random.default_rng(config.seed)
+        prior = config.dynamics.prior
+        self.dynamics_priors = [GMMPrior(prior) if prior else None for _ in range(M)]
+        self._previous: list[tuple[LinearGaussianController, ConditionFit]] = []
+
+    def iteration(self) -> IterationInfo:
+        """Run one iteration of the algorithm and return its diagnostics."""
+        M = self.agent.conditions
+        samples = [self._collect(m) for m in range(M)]
+        fits = [self._fit_condition(m, samples[m]) for m in range(M)]
+        references = self._references(samples)
+        if self._previous:
+            for m in range(M):
+                self.step_mult[m] = self._adapted_step(m, references[m], fits[m])
+        kl = np.zeros(M)
+        for m in range(M):
+            eps = kl_bound(self.config.step, self.step_mult[m], self.agent.T)
+            result = optimize_trajectory(fits[m].dynamics, fits[m].cost, references[m], eps,
+                                         self.eta[m], self.config.traj_opt)
+            self.controllers[m], self.eta[m], kl[m] = result.controller, result.eta, result.kl
+        self._after_c_step(samples)
+        self._previous = list(zip(references, fits, strict=True))
+        self.iteration_count += 1
+        costs = [np.sum([self.cost.evaluate(s.X, s.U, s.success).l.sum() for s in sl])
+                 / len(sl) for sl in samples]
+        return IterationInfo(np.array(costs), np.array([sl.success.mean() for sl in samples]),
+                             self.step_mult.copy(), kl, self.eta.copy())
+
+    def _collect(self, m: int) -> SampleList:
+        policy = self._sampling_policy(m)
+        return SampleList([self.agent.sample(policy, m, self.rng)
+                           for _ in range(self.config.samples_per_condition)])
+
+    def _fit_condition(self, m: int, samples: SampleList) -> ConditionFit:
+        prior = self.dynamics_priors[m]
+        if prior is not None:
+            prior.update(dynamics_points(samples.X, samples.U))
+        dynamics = fit_dynamics(samples.X, samples.U, prior, self.config.dynamics)
+        approxes = [self.cost.evaluate(s.X, s.U, s.success) for s in samples]
+        return ConditionFit(dynamics, quadratic_expansion(approxes, samples.X, samples.U))
+
+    def _adapted_step(self, m: int, reference: LinearGaussianController,
+                      fit: ConditionFit) -> float:
+        previous_reference, previous_fit = self._previous[m]
+        return adapt_step_multiplier(
+            self.step_mult[m],
+            previous=expected_total_cost(previous_reference, previous_fit),
+            predicted=expected_total_cost(self.controllers[m], previous_fit),
+            actual=expected_total_cost(reference, fit),
+            config=self.config.step)
+
+    def _sampling_policy(self, m: int) -> Policy:
+        """The policy whose rollouts condition ``m`` collects (default: its local controller)."""
+        return self.controllers[m]
+
+    def _references(self, samples: Sequence[SampleList]) -> list[LinearGaussianController]:
+        """The controller each condition's C-step is KL-constrained to."""
+        raise NotImplementedError
+
+    def _after_c_step(self, samples: Sequence[SampleList]) -> None:
+        """Work after the C-step (the S-step in MDGPS); nothing by default."""

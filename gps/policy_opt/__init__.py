@@ -1,0 +1,14 @@
+"""The global policy, its supervised optimiser (S-step) and its linearisation."""
+
+from gps.policy_opt.base import GlobalPolicy, PolicyOpt
+from gps.policy_opt.linearization import linearize_policy, policy_points
+from gps.policy_opt.torch_policy import (
+    NetworkFactory,
+    TorchPolicy,
+    TorchPolicyOpt,
+    TorchPolicyOptConfig,
+    mlp,
+)
+
+__all__ = ["GlobalPolicy", "NetworkFactory", "PolicyOpt", "TorchPolicy", "TorchPolicyOpt",
+           "TorchPolicyOptConfig", "linearize_policy", "mlp", "policy_points"]

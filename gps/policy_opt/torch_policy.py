@@ -1,0 +1,187 @@
+"""The torch global policy and its precision-weighted supervised optimiser."""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Callable, Sequence
+from typing import Any
+
+import numpy as np
+import torch
+from torch import nn
+
+__all__ = ["NetworkFactory", "TorchPolicy", "TorchPolicyOpt", "TorchPolicyOptConfig", "mlp"]
+
+NetworkFactory = Callable[[int, int], nn.Module]
+"""Builds a network mapping normalised observations (B, dO) to mean actions (B, dU)."""
+
+
+def mlp(dO: int, dU: int, hidden: Sequence[int] = (40, 40),
+        activation: type[nn.Module] = nn.Tanh) -> nn.Module:
+    """A small multilayer perceptron, the default network (and the one the tests use).
+
+    Tanh by default: its bounded hidden units keep the policy from extrapolating explosively
+    outside the states the local controllers visited (a ReLU net's closed loop can diverge
+    there, and its linearisation then misleads the C-step).
+    """
+    sizes = [dO, *hidden]
+    layers: list[nn.Module] = []
+    for a, b in zip(sizes[:-1], sizes[1:], strict=True):
+        layers += [nn.Linear(a, b), activation()]
+    layers.append(nn.Linear(sizes[-1], dU))
+    return nn.Sequential(*layers)
+
+
+@dataclasses.dataclass(frozen=True)
+class TorchPolicyOptConfig:
+    """Settings of the S-step (REFERENCE.md "S-step")."""
+
+    iterations: int = 2000
+    """Adam steps per call of ``update``."""
+    batch_size: int = 64
+    """Samples (time steps) per Adam step."""
+    learning_rate: float = 1e-3
+    """Adam learning rate."""
+    weight_decay: float = 0.0
+    """Adam weight decay."""
+    excluded_obs_indices: tuple[int, ...] = ()
+    """Observation entries left unnormalised (e.g. image pixels)."""
+    min_std: float = 1e-3
+    """Floor of the frozen normalisation's standard deviation."""
+    seed: int = 0
+    """Seed of the network initialisation and the batch order."""
+
+    def __post_init__(self) -> None:
+        if self.iterations < 1 or self.batch_size < 1:
+            raise ValueError(f"TorchPolicyOptConfig.iterations and batch_size must be >= 1, "
+                             f"got {self.iterations}, {self.batch_size}")
+        if self.learning_rate <= 0 or self.min_std <= 0 or self.weight_decay < 0:
+            raise ValueError("TorchPolicyOptConfig.learning_rate and min_std must be > 0, "
+                             "weight_decay >= 0")
+        if any(i < 0 for i in self.excluded_obs_indices):
+            raise ValueError("TorchPolicyOptConfig.excluded_obs_indices must be >= 0")
+
+
+class TorchPolicy:
+    """``π(u | o) = N(net((o − mean) / std), pol_covar)`` with frozen normalisation."""
+
+    def __init__(self, network: nn.Module, dO: int, dU: int):
+        """Wrap ``network``; normalisation starts as identity and covariance as identity."""
+        self.network = network
+        self.dO, self.dU = dO, dU
+        self.obs_mean = np.zeros(dO)
+        self.obs_std = np.ones(dO)
+        self.pol_covar: np.ndarray = np.eye(dU)
+        self.chol_pol_covar: np.ndarray = np.eye(dU)
+
+    def set_covariance(self, pol_covar: np.ndarray) -> None:
+        """Set the action noise covariance (dU, dU) and its Cholesky factor together."""
+        self.pol_covar = 0.5 * (pol_covar + pol_covar.T)
+        self.chol_pol_covar = np.linalg.cholesky(self.pol_covar)
+
+    def mean(self, obs: np.ndarray) -> np.ndarray:
+        """Mean actions (..., dU) for observations (..., dO)."""
+        flat = ((obs - self.obs_mean) / self.obs_std).reshape(-1, self.dO)
+        with torch.no_grad():
+            out = self.network(torch.as_tensor(flat, dtype=torch.float32)).double().numpy()
+        return out.reshape(*obs.shape[:-1], self.dU)
+
+    def act(self, x: np.ndarray, obs: np.ndarray, t: int, noise: np.ndarray) -> np.ndarray:
+        """Mean action for ``obs`` (dO,) plus ``chol(Σ) @ noise``; ``x`` and ``t`` are unused."""
+        return self.mean(obs) + self.chol_pol_covar @ noise
+
+    def prob(self, obs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Means (N, T, dU) and covariances (N, T, dU, dU) for observations (N, T, dO)."""
+        mu = self.mean(obs)
+        return mu, np.broadcast_to(self.pol_covar, (*mu.shape, self.dU)).copy()
+
+    def state_dict(self) -> dict[str, Any]:
+        """Network weights, normalisation and covariance (what a checkpoint must hold)."""
+        return {"network": self.network.state_dict(), "obs_mean": torch.tensor(self.obs_mean),
+                "obs_std": torch.tensor(self.obs_std), "pol_covar": torch.tensor(self.pol_covar)}
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        """Restore what :meth:`state_dict` saved."""
+        self.network.load_state_dict(state["network"])
+        self.obs_mean = state["obs_mean"].numpy().copy()
+        self.obs_std = state["obs_std"].numpy().copy()
+        self.set_covariance(state["pol_covar"].numpy().copy())
+
+
+class TorchPolicyOpt:
+    """Trains a :class:`TorchPolicy` with the GPS precision-weighted loss and Adam."""
+
+    def __init__(self, config: TorchPolicyOptConfig, dO: int, dU: int,
+                 network_factory: NetworkFactory = mlp):
+        """Build the network with ``network_factory(dO, dU)`` after seeding torch."""
+        if dO < 1 or dU < 1:
+            raise ValueError(f"TorchPolicyOpt needs dO, dU >= 1, got {dO}, {dU}")
+        if any(i >= dO for i in config.excluded_obs_indices):
+            raise ValueError(f"excluded_obs_indices must be < dO={dO}")
+        self.config = config
+        torch.manual_seed(config.seed)
+        self._policy = TorchPolicy(network_factory(dO, dU), dO, dU)
+        self._optimizer = torch.optim.Adam(self._policy.network.parameters(),
+                                           lr=config.learning_rate,
+                                           weight_decay=config.weight_decay)
+        self._generator = torch.Generator().manual_seed(config.seed)
+        self._normalised = False
+        self.last_loss = float("nan")
+        """Mean loss over the last 100 Adam steps of the latest ``update``."""
+
+    @property
+    def policy(self) -> TorchPolicy:
+        """The policy being trained."""
+        return self._policy
+
+    def update(self, obs: np.ndarray, target_mu: np.ndarray, target_prec: np.ndarray,
+               target_wt: np.ndarray) -> None:
+        """Fit the policy: minimise ``Σ w (u − μ)ᵀ Λ (u − μ) / (2·batch)`` over random batches.
+
+        The observation normalisation is computed on the first call and then frozen; weights
+        are rescaled to mean one; the policy covariance becomes the inverse of the
+        weighted mean precision. See :meth:`gps.policy_opt.PolicyOpt.update` for shapes.
+        """
+        policy = self._policy
+        N, T, dO = obs.shape
+        dU = policy.dU
+        expected = {"obs": (N, T, policy.dO), "target_mu": (N, T, dU),
+                    "target_prec": (N, T, dU, dU), "target_wt": (N, T)}
+        for (name, shape), value in zip(expected.items(),
+                                        (obs, target_mu, target_prec, target_wt), strict=True):
+            if value.shape != shape:
+                raise ValueError(f"{name} must have shape {shape}, got {value.shape}")
+        flat_obs = obs.reshape(N * T, dO)
+        if not self._normalised:
+            self._freeze_normalisation(flat_obs)
+        wt = target_wt.reshape(N * T)
+        wt = wt * (N * T / wt.sum())
+        prec = target_prec.reshape(N * T, dU, dU)
+        mean_prec = np.einsum("n,nij->ij", wt, prec) / wt.sum()
+        policy.set_covariance(np.linalg.inv(mean_prec))
+
+        inputs = torch.as_tensor((flat_obs - policy.obs_mean) / policy.obs_std,
+                                 dtype=torch.float32)
+        targets = torch.as_tensor(target_mu.reshape(N * T, dU), dtype=torch.float32)
+        weighted_prec = torch.as_tensor(wt[:, None, None] * prec, dtype=torch.float32)
+        batch = min(self.config.batch_size, N * T)
+        losses = []
+        policy.network.train()
+        for _ in range(self.config.iterations):
+            idx = torch.randint(N * T, (batch,), generator=self._generator)
+            diff = policy.network(inputs[idx]) - targets[idx]
+            loss = torch.einsum("bi,bij,bj->", diff, weighted_prec[idx], diff) / (2 * batch)
+            self._optimizer.zero_grad()
+            loss.backward()
+            self._optimizer.step()
+            losses.append(loss.item())
+        policy.network.eval()
+        self.last_loss = float(np.mean(losses[-100:]))
+
+    def _freeze_normalisation(self, flat_obs: np.ndarray) -> None:
+        mean = flat_obs.mean(axis=0)
+        std = np.maximum(flat_obs.std(axis=0), self.config.min_std)
+        excluded = list(self.config.excluded_obs_indices)
+        mean[excluded], std[excluded] = 0.0, 1.0
+        self._policy.obs_mean, self._policy.obs_std = mean, std
+        self._normalised = True

@@ -1,0 +1,115 @@
+import io
+
+import numpy as np
+import pytest
+import torch
+
+from gps.controllers import LinearGaussianController
+from gps.policy_opt import TorchPolicyOpt, TorchPolicyOptConfig, linearize_policy, mlp
+
+N, T, dO, dU = 6, 10, 3, 2
+
+
+def _data(rng):
+    obs = rng.standard_normal((N, T, dO)) * np.array([1.0, 10.0, 0.1]) + 5.0
+    W = rng.standard_normal((dU, dO))
+    mu = obs @ W.T
+    return obs, mu
+
+
+def _opt(iterations=300, seed=0, **kwargs):
+    config = TorchPolicyOptConfig(iterations=iterations, seed=seed, **kwargs)
+    return TorchPolicyOpt(config, dO, dU, lambda i, o: mlp(i, o, hidden=(32,)))
+
+
+def test_update_fits_targets_and_sets_covariance_from_mean_precision():
+    rng = np.random.default_rng(0)
+    obs, mu = _data(rng)
+    prec = np.broadcast_to(np.array([[4.0, 1.0], [1.0, 2.0]]), (N, T, dU, dU))
+    opt = _opt(iterations=1500, learning_rate=3e-3)
+    before = np.abs(opt.policy.mean(obs) - mu).mean()
+    opt.update(obs, mu, prec, np.ones((N, T)))
+    after = np.abs(opt.policy.mean(obs) - mu).mean()
+    assert after < 0.1 * before
+    np.testing.assert_allclose(opt.policy.pol_covar, np.linalg.inv(prec[0, 0]), rtol=1e-10)
+    _, sigma = opt.policy.prob(obs)
+    assert sigma.shape == (N, T, dU, dU)
+    assert not np.allclose(opt.policy.pol_covar, np.diag(np.sqrt(np.diag(prec[0, 0]))))
+
+
+def test_precision_weights_the_loss():
+    rng = np.random.default_rng(1)
+    obs, _ = _data(rng)
+    targets = np.zeros((N, T, dU))
+    targets[..., 0], targets[..., 1] = 1.0, -1.0
+    # Contradicting targets on half the samples; their precision decides who wins.
+    targets[: N // 2] *= -1
+    prec = np.broadcast_to(np.eye(dU), (N, T, dU, dU)).copy()
+    prec[N // 2:] *= 100.0
+    opt = _opt(iterations=800)
+    opt.update(obs, targets, prec, np.ones((N, T)))
+    np.testing.assert_allclose(opt.policy.mean(obs).mean(axis=(0, 1)), [1.0, -1.0], atol=0.2)
+
+
+def test_normalisation_frozen_floored_and_excluded():
+    rng = np.random.default_rng(2)
+    obs, mu = _data(rng)
+    obs[..., 2] = 7.0  # constant entry: std floored
+    opt = _opt(iterations=5, excluded_obs_indices=(1,))
+    opt.update(obs, mu, np.broadcast_to(np.eye(dU), (N, T, dU, dU)), np.ones((N, T)))
+    mean, std = opt.policy.obs_mean.copy(), opt.policy.obs_std.copy()
+    assert mean[1] == 0.0 and std[1] == 1.0
+    assert std[2] == pytest.approx(1e-3)
+    opt.update(obs * 3, mu, np.broadcast_to(np.eye(dU), (N, T, dU, dU)), np.ones((N, T)))
+    np.testing.assert_array_equal(opt.policy.obs_mean, mean)
+
+
+def test_saved_and_reloaded_policy_acts_identically():
+    rng = np.random.default_rng(3)
+    obs, mu = _data(rng)
+    opt = _opt(iterations=50)
+    opt.update(obs, mu, np.broadcast_to(np.eye(dU), (N, T, dU, dU)), np.ones((N, T)))
+    buffer = io.BytesIO()
+    torch.save(opt.policy.state_dict(), buffer)
+    fresh = _opt(iterations=1, seed=99).policy
+    assert not np.allclose(fresh.mean(obs), opt.policy.mean(obs))
+    buffer.seek(0)
+    fresh.load_state_dict(torch.load(buffer))
+    np.testing.assert_array_equal(fresh.mean(obs), opt.policy.mean(obs))
+    noise = rng.standard_normal(dU)
+    np.testing.assert_array_equal(fresh.act(obs[0, 0], obs[0, 0], 0, noise),
+                                  opt.policy.act(obs[0, 0], obs[0, 0], 0, noise))
+
+
+def test_same_seed_same_policy():
+    rng = np.random.default_rng(4)
+    obs, mu = _data(rng)
+    outs = []
+    for _ in range(2):
+        opt = _opt(iterations=30)
+        opt.update(obs, mu, np.broadcast_to(np.eye(dU), (N, T, dU, dU)), np.ones((N, T)))
+        outs.append(opt.policy.mean(obs))
+    np.testing.assert_array_equal(*outs)
+
+
+def test_wrong_shapes_fail_clearly():
+    opt = _opt()
+    with pytest.raises(ValueError, match="target_prec"):
+        opt.update(np.zeros((N, T, dO)), np.zeros((N, T, dU)), np.zeros((N, T, dU)),
+                   np.ones((N, T)))
+    with pytest.raises(ValueError, match="iterations"):
+        TorchPolicyOptConfig(iterations=0)
+
+
+def test_linearize_policy_recovers_linear_policy():
+    rng = np.random.default_rng(5)
+    dX = 3
+    K = rng.standard_normal((dU, dX))
+    X = rng.standard_normal((20, T, dX))
+    mu = X @ K.T + 0.5
+    covar = 0.2 * np.eye(dU)
+    lin = linearize_policy(X, mu, covar)
+    assert isinstance(lin, LinearGaussianController)
+    np.testing.assert_allclose(lin.K, np.broadcast_to(K, (T, dU, dX)), atol=1e-4)
+    np.testing.assert_allclose(lin.k, 0.5, atol=1e-4)
+    np.testing.assert_allclose(lin.pol_covar, np.broadcast_to(covar, (T, dU, dU)), atol=1e-4)
