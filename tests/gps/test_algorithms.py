@@ -49,7 +49,10 @@ def _final_distances(agent, policies):
 
 
 def _config(**kwargs):
-    return AlgorithmConfig(step=StepSizeConfig(kl_step=1.0, min_step_mult=0.5,
+    # 8 samples: with fewer than dX + dU + 1 = 7 the per-step regression is underdetermined
+    # and rests entirely on the prior.
+    return AlgorithmConfig(samples_per_condition=8,
+                           step=StepSizeConfig(kl_step=1.0, min_step_mult=0.5,
                                                max_step_mult=3.0), **kwargs)
 
 
@@ -65,15 +68,17 @@ def test_traj_opt_reaches_every_target():
     assert np.all(info.success_rate > 0.5)
 
 
-def test_mdgps_global_policy_reaches_every_target():
+@pytest.mark.parametrize("seed", [1, 3])
+def test_mdgps_global_policy_reaches_every_target(seed):
     torch.set_num_threads(1)
-    agent, cost, init = _task()
+    agent, cost, init = _task(seed)
     policy_opt = TorchPolicyOpt(TorchPolicyOptConfig(iterations=1000), agent.dO, agent.dU,
-                                lambda dO, dU: mlp(dO, dU, hidden=(40, 40)))
+                                lambda dO, dU: mlp(dO, dU, hidden=(40, 40)))  # any factory
     algorithm = make_algorithm("mdgps", agent, cost, _config(), init, policy_opt)
     assert isinstance(algorithm, MDGPS)
     policy = policy_opt.policy
-    for _ in range(12):
+    assert np.all(_final_distances(agent, [policy] * agent.conditions) > 0.3)
+    for _ in range(8):
         algorithm.iteration()
     distances = _final_distances(agent, [policy] * agent.conditions)
     assert np.all(distances < REACH), distances
