@@ -1,0 +1,223 @@
+"""Simulated data set of the distance regressor (seed 002 §III-B): image -> gripper, object.
+
+Each sample is one camera frame of the grasping world with a primitive shape (cylinder, cube or
+sphere) at a random table pose and the arm in a random configuration whose gripper is in view,
+labelled with ``[gripper 3 points (9), object 3 points (9)]`` in metres: the gripper's points
+are ``world.eef_points()``, the object's are its grasp posture (``world.target_points``, i.e.
+:func:`envs.grasp_posture.grasp_posture`), the encodings the policy's state uses.
+
+Arm configurations: a gripper target is drawn in a box above the table spanning the start
+pose and the objects, pointing down with a random closing-axis yaw and a small tilt; IK from
+the start pose gives the joints, plus a little joint noise; a draw whose gripper points leave
+the image or go below the table top is redrawn.
+
+Generation is chunked and cached: chunk ``i`` of a data set is a function of the parameters and
+``(seed, i)`` alone (its own RNG and a freshly built world), each chunk is written atomically
+to ``cache_dir("datasets")/distance-<key>/chunk-<i>.npz`` with ``key`` a hash of every parameter
+and of the world config, so a killed run resumes where it stopped and the same seed gives the
+same data set.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import io
+import json
+import math
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import NamedTuple
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+from tqdm import tqdm
+
+from envs.cache import cache_dir
+from envs.config import CameraConfig, ConditionConfig, WorldConfig
+from envs.grasp_posture import NOMINAL_GRIP_YAW
+from envs.world import GraspWorld
+from gps.utils.io import atomic_write_bytes
+
+__all__ = ["DistanceDataConfig", "DistanceDataset", "dataset_dir", "generate_distance_dataset",
+           "make_world"]
+
+_VERSION = 1  # bump when the sampling changes, so old caches are not reused
+
+
+@dataclass(frozen=True)
+class DistanceDataConfig:
+    """Parameters of the distance-regressor data set (all of them key the cache)."""
+
+    images: int = 2000
+    """Number of samples (seed 002: about 2000)."""
+    image_size: int = 64
+    """Side of the square camera frames, pixels."""
+    seed: int = 0
+    """Seed of the sampling; chunk ``i`` uses ``np.random.default_rng([seed, i])``."""
+    chunk_size: int = 250
+    """Samples per cached chunk file (the unit of resumption)."""
+    objects: tuple[str, ...] = ("cylinder", "cube", "sphere")
+    """Objects drawn uniformly, one per image."""
+    object_center: tuple[float, float] = (0.68, -0.50)
+    """Centre of the object positions (x, y), metres."""
+    object_spread: float = 0.05
+    """Object positions are uniform within ``object_center ± object_spread`` in x and y."""
+    gripper_low: tuple[float, float, float] = (0.60, -0.60, 0.03)
+    """Lower corner of the gripper-target box (x, y, height above the table top), metres."""
+    gripper_high: tuple[float, float, float] = (0.80, -0.40, 0.22)
+    """Upper corner of the gripper-target box, metres."""
+    grip_yaw_range: float = math.pi / 2
+    """Closing-axis yaw uniform within ``NOMINAL_GRIP_YAW ± grip_yaw_range``, radians."""
+    tilt: float = 0.25
+    """Gripper tilt from vertical, uniform per horizontal axis within ± this, radians."""
+    joint_noise: float = 0.05
+    """Uniform noise added to each IK joint angle, ± radians."""
+    view_margin: float = 0.9
+    """Gripper points must project within this share of the image half-width (NDC)."""
+
+    def __post_init__(self) -> None:
+        if self.images < 1 or self.chunk_size < 1:
+            raise ValueError(f"images and chunk_size must be >= 1, got {self.images} and "
+                             f"{self.chunk_size}")
+        if not self.objects:
+            raise ValueError("objects must name at least one object")
+
+    @property
+    def chunks(self) -> int:
+        """Number of chunk files."""
+        return -(-self.images // self.chunk_size)
+
+    def world_config(self) -> WorldConfig:
+        """The world whose camera renders the images."""
+        size = self.image_size
+        return WorldConfig(camera=CameraConfig(width=size, height=size))
+
+
+class DistanceDataset(NamedTuple):
+    """Samples of the distance regressor; N images of side S."""
+
+    images: np.ndarray
+    """(N, S, S, 3) uint8 camera frames."""
+    labels: np.ndarray
+    """(N, 18) float64: gripper 3 points (9), then object grasp-posture 3 points (9), metres."""
+    joints: np.ndarray
+    """(N, 7) right-arm joint angles of each image, radians."""
+    objects: np.ndarray
+    """(N,) int index into ``DistanceDataConfig.objects``."""
+    poses: np.ndarray
+    """(N, 3) object pose (x, y, yaw), metres and radians."""
+
+
+def make_world(config: DistanceDataConfig) -> GraspWorld:
+    """A world with one condition per object of ``config`` (condition ``k`` holds object ``k``)."""
+    return GraspWorld(config.world_config(), [ConditionConfig(name) for name in config.objects])
+
+
+def dataset_dir(config: DistanceDataConfig, root: Path | None = None) -> Path:
+    """Cache folder of ``config``'s chunks, under ``root`` or ``cache_dir("datasets")``."""
+    spec = json.dumps({"version": _VERSION, "data": asdict(config),
+                       "world": repr(config.world_config())}, sort_keys=True)
+    key = hashlib.sha256(spec.encode()).hexdigest()[:16]
+    return (root or cache_dir("datasets")) / f"distance-{key}"
+
+
+def generate_distance_dataset(config: DistanceDataConfig, root: Path | None = None,
+                              progress: bool = True) -> DistanceDataset:
+    """Load ``config``'s data set from the cache, generating the chunks that are missing.
+
+    Args:
+        config: Data-set parameters.
+        root: Cache root (default ``cache_dir("datasets")``).
+        progress: Show a tqdm bar over the images.
+
+    Returns:
+        The whole data set, chunks concatenated in order.
+    """
+    folder = dataset_dir(config, root)
+    paths = [folder / f"chunk-{i:04d}.npz" for i in range(config.chunks)]
+    done = sum(_chunk_length(config, i) for i, path in enumerate(paths) if path.exists())
+    bar = tqdm(total=config.images, initial=done, desc="distance data set", unit="img",
+               disable=not progress)
+    parts = []
+    for i, path in enumerate(paths):
+        if not path.exists():
+            chunk = _generate_chunk(config, i, bar)
+            buffer = io.BytesIO()
+            np.savez(buffer, **chunk._asdict())
+            atomic_write_bytes(path, buffer.getvalue())
+        with np.load(path, allow_pickle=False) as data:
+            parts.append(DistanceDataset(*(data[name] for name in DistanceDataset._fields)))
+    bar.close()
+    return DistanceDataset(*(np.concatenate(field) for field in zip(*parts, strict=True)))
+
+
+def _chunk_length(config: DistanceDataConfig, index: int) -> int:
+    return min(config.chunk_size, config.images - index * config.chunk_size)
+
+
+def _generate_chunk(config: DistanceDataConfig, index: int, bar: tqdm) -> DistanceDataset:
+    """Chunk ``index``: its own RNG and a fresh world, so it depends on nothing else."""
+    rng = np.random.default_rng([config.seed, index])
+    n = _chunk_length(config, index)
+    world = make_world(config)
+    try:
+        size = config.image_size
+        out = DistanceDataset(np.zeros((n, size, size, 3), np.uint8), np.zeros((n, 18)),
+                              np.zeros((n, 7)), np.zeros(n, np.int64), np.zeros((n, 3)))
+        for k in range(n):
+            obj = int(rng.integers(len(config.objects)))
+            xy = np.asarray(config.object_center) + rng.uniform(-1, 1, 2) * config.object_spread
+            yaw = float(rng.uniform(-math.pi, math.pi))
+            world.set_condition(obj, ConditionConfig(config.objects[obj],
+                                                     position=(float(xy[0]), float(xy[1])),
+                                                     yaw=yaw))
+            world.reset(obj)
+            q = _sample_arm(world, config, rng)
+            world.robot.reset_joints(q)
+            out.images[k] = world.render()
+            out.labels[k] = np.concatenate([world.eef_points(), world.target_points])
+            out.joints[k], out.objects[k], out.poses[k] = q, obj, (*xy, yaw)
+            bar.update()
+    finally:
+        world.close()
+    return out
+
+
+def _sample_arm(world: GraspWorld, config: DistanceDataConfig,
+                rng: np.random.Generator) -> np.ndarray:
+    """Random arm joints (7,) whose gripper points are in view and above the table.
+
+    Raises:
+        RuntimeError: No such configuration in 100 draws (the box or margin is wrong).
+    """
+    robot = world.robot
+    q0 = world.conditions[world.condition].initial_joints
+    low, high = np.asarray(config.gripper_low), np.asarray(config.gripper_high)
+    table_top = world.config.table_top
+    for _ in range(100):
+        target = rng.uniform(low, high) + (0.0, 0.0, table_top)
+        grip_yaw = NOMINAL_GRIP_YAW + rng.uniform(-1, 1) * config.grip_yaw_range
+        y_axis = np.array([math.cos(grip_yaw), math.sin(grip_yaw), 0.0])
+        z_axis = np.array([0.0, 0.0, -1.0])
+        down = np.column_stack([np.cross(y_axis, z_axis), y_axis, z_axis])
+        tilt = Rotation.from_rotvec([*rng.uniform(-1, 1, 2) * config.tilt, 0.0]).as_matrix()
+        robot.reset_joints(q0)  # IK starts from the same joints every draw
+        q = robot.inverse_kinematics(target, tilt @ down, rest=q0)
+        q = np.clip(q + rng.uniform(-1, 1, 7) * config.joint_noise, robot.lower, robot.upper)
+        robot.reset_joints(q)
+        points = world.eef_points().reshape(3, 3)
+        if points[:, 2].min() > table_top + 0.005 and _in_view(world, points, config.view_margin):
+            return q
+    raise RuntimeError("no arm configuration with the gripper in view in 100 draws; "
+                       "check DistanceDataConfig.gripper_low/high and the camera")
+
+
+def _in_view(world: GraspWorld, points: np.ndarray, margin: float) -> bool:
+    """True if all ``points`` (n, 3) project inside ``margin`` of the camera's image (NDC)."""
+    view = np.asarray(world.camera.view).reshape(4, 4).T  # PyBullet matrices are column-major
+    projection = np.asarray(world.camera.projection).reshape(4, 4).T
+    clip = projection @ view @ np.column_stack([points, np.ones(len(points))]).T
+    if np.any(clip[3] <= 0):
+        return False
+    ndc = clip[:2] / clip[3]
+    return bool(np.all(np.abs(ndc) < margin))

@@ -1,0 +1,77 @@
+import numpy as np
+import pytest
+
+from envs.grasp_posture import grasp_posture
+from gps_cli import distance_data
+from gps_cli.distance_data import (
+    DistanceDataConfig,
+    dataset_dir,
+    generate_distance_dataset,
+    make_world,
+)
+
+CONFIG = DistanceDataConfig(images=16, chunk_size=8, image_size=48, seed=5)
+
+
+@pytest.fixture(scope="module")
+def dataset(tmp_path_factory):
+    return generate_distance_dataset(CONFIG, root=tmp_path_factory.mktemp("a"), progress=False)
+
+
+def assert_same(a, b):
+    for name, x, y in zip(a._fields, a, b, strict=True):
+        assert np.array_equal(x, y), name
+
+
+def test_shapes_and_ranges(dataset):
+    assert dataset.images.shape == (16, 48, 48, 3) and dataset.images.dtype == np.uint8
+    assert dataset.labels.shape == (16, 18)
+    assert dataset.joints.shape == (16, 7)
+    assert np.all(np.abs(dataset.poses[:, :2] - CONFIG.object_center) <= CONFIG.object_spread)
+    # the gripper points sit above the table
+    assert dataset.labels[:, 2:9:3].min() > CONFIG.world_config().table_top
+
+
+def test_labels_are_the_worlds_gripper_and_grasp_points(dataset):
+    world = make_world(CONFIG)
+    try:
+        for i in (0, 9, 15):
+            world.robot.reset_joints(dataset.joints[i])
+            np.testing.assert_allclose(dataset.labels[i, :9], world.eef_points(), atol=1e-12)
+            obj = world.conditions[dataset.objects[i]].obj
+            x, y, yaw = dataset.poses[i]
+            posture = grasp_posture(np.array([x, y]), yaw, 2.0 * float(obj.half_extents[2]),
+                                    obj.primitive, world.config.table_top)
+            np.testing.assert_allclose(dataset.labels[i, 9:], posture, atol=1e-12)
+    finally:
+        world.close()
+
+
+def test_images_and_objects_vary(dataset):
+    assert len({image.tobytes() for image in dataset.images}) == 16
+    assert len(np.unique(dataset.objects)) > 1
+
+
+def test_same_seed_same_data_and_resume_equals_uninterrupted(dataset, tmp_path, monkeypatch):
+    folder = dataset_dir(CONFIG, tmp_path)
+    assert_same(generate_distance_dataset(CONFIG, root=tmp_path, progress=False), dataset)
+    # a run killed after chunk 0: only chunk 0 is on disk; the resumed run makes chunk 1 only
+    (folder / "chunk-0001.npz").unlink()
+    made = []
+    generate_chunk = distance_data._generate_chunk
+
+    def counting(config, index, bar):
+        made.append(index)
+        return generate_chunk(config, index, bar)
+
+    monkeypatch.setattr(distance_data, "_generate_chunk", counting)
+    assert_same(generate_distance_dataset(CONFIG, root=tmp_path, progress=False), dataset)
+    assert made == [1]
+    assert sorted(p.name for p in folder.iterdir()) == ["chunk-0000.npz", "chunk-0001.npz"]
+
+
+def test_another_seed_gives_other_data(dataset, tmp_path):
+    other = DistanceDataConfig(images=8, chunk_size=8, image_size=48, seed=6)
+    assert dataset_dir(other, tmp_path) != dataset_dir(CONFIG, tmp_path)
+    data = generate_distance_dataset(other, root=tmp_path, progress=False)
+    assert not np.array_equal(data.labels, dataset.labels[:8])
