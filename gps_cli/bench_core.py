@@ -52,7 +52,7 @@ def _median_ms(fn: Callable[[], Any], repeats: int) -> float:
 
 
 def _linear_system(rng: np.random.Generator):
-    A = np.eye(dX) + 0.02 * rng.standard_normal((dX, dX))
+    A = np.eye(dX) + 0.05 * rng.standard_normal((dX, dX)) / np.sqrt(dX)
     B = 0.1 * rng.standard_normal((dX, dU))
     return A, B
 

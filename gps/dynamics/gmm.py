@@ -18,7 +18,12 @@ class GaussianMixture:
     """
 
     def __init__(self, covariance_regularization: float = 1e-6):
-        """Create an empty mixture; ``covariance_regularization`` is added to every covariance."""
+        """Create an empty mixture.
+
+        Args:
+            covariance_regularization: Ridge added to every covariance, times the covariance's
+                mean variance where that exceeds 1.
+        """
         self.covariance_regularization = covariance_regularization
         self.means = np.zeros((0, 0))
         self.covars = np.zeros((0, 0, 0))
@@ -73,8 +78,9 @@ class GaussianMixture:
         P, D = points.shape
         if self.K != K or self.means.shape[1] != D:
             self.means = _seed_means(points, K, rng)
-            self.covars = np.broadcast_to(np.cov(points.T) + self.covariance_regularization
-                                          * np.eye(D), (K, D, D)).copy()
+            data_covar = np.cov(points.T)
+            self.covars = np.broadcast_to(data_covar + self._ridge(data_covar[None]),
+                                          (K, D, D)).copy()
             self.log_weights = np.full(K, -np.log(K))
         previous = -np.inf
         for iteration in range(1, max_iterations + 1):
@@ -87,6 +93,16 @@ class GaussianMixture:
                 return iteration
             previous = total
         return max_iterations
+
+    def _ridge(self, covars: np.ndarray) -> np.ndarray:
+        """Ridge ``reg · max(1, mean variance) · I`` for each covariance of (K, D, D).
+
+        Relative to the data's scale, so rounding in large-valued data cannot leave a
+        covariance indefinite.
+        """
+        D = covars.shape[-1]
+        scale = np.maximum(1.0, np.trace(covars, axis1=1, axis2=2) / D)
+        return self.covariance_regularization * scale[:, None, None] * np.eye(D)
 
     def _maximise(self, points: np.ndarray, resp: np.ndarray, best: np.ndarray) -> None:
         """M-step from ``resp`` (P, K); ``best`` (P,) ranks points for reseeding."""
@@ -101,11 +117,12 @@ class GaussianMixture:
             centred = points - means[k]
             covars[k] = (resp[:, k, None] * centred).T @ centred / safe[k]
         covars = 0.5 * (covars + np.swapaxes(covars, 1, 2))
-        covars += self.covariance_regularization * np.eye(D)
+        covars += self._ridge(covars)
         if np.any(empty):
             worst = np.argsort(best)[: int(empty.sum())]
             means[empty] = points[worst]
-            covars[empty] = np.cov(points.T) + self.covariance_regularization * np.eye(D)
+            data_covar = np.cov(points.T)
+            covars[empty] = data_covar + self._ridge(data_covar[None])
             counts = np.where(empty, 1.0, counts)
         self.means, self.covars = means, covars
         self.log_weights = np.log(counts / counts.sum())

@@ -31,7 +31,7 @@ class GMMPriorConfig:
     tolerance: float = 1e-5
     """EM stops when the log-likelihood changes by less than this fraction."""
     covariance_regularization: float = 1e-6
-    """Added to the diagonal of every component covariance."""
+    """Ridge on every component covariance (relative to its mean variance when that is > 1)."""
     seed: int = 0
     """Seed of the cold-start initialisation."""
 
