@@ -47,13 +47,21 @@ def kl_divergence(mu: np.ndarray, sigma: np.ndarray, new: LinearGaussianControll
         KL per step, shape (T,).
     """
     dX = new.dX
-    mu_x, sigma_x = mu[:, :dX], sigma[:, :dX, :dX]
-    P = reference.inv_pol_covar
+    mu_x = mu[:, :dX]
+    # Every quadratic term is a squared norm, so KL ≥ 0 up to rounding even when the state
+    # covariance is ill-conditioned (the eef points are functions of q, and an unstable fitted
+    # model can blow sigma up by 30 orders of magnitude): P = S̄⁻¹ = L⁻ᵀL⁻¹ with L the
+    # reference's Cholesky factor, and sigma_x's rounding-negative eigenvalues clipped to 0.
+    sym = 0.5 * (sigma[:, :dX, :dX] + np.swapaxes(sigma[:, :dX, :dX], 1, 2))
+    eigval, eigvec = np.linalg.eigh(sym)
+    root_x = eigvec * np.sqrt(np.clip(eigval, 0.0, None))[:, None, :]  # sigma_x = R Rᵀ
+    L = reference.chol_pol_covar
     dK = reference.K - new.K
     dmean = np.einsum("tux,tx->tu", dK, mu_x) + reference.k - new.k
-    mean_term = np.einsum("ti,tij,tj->t", dmean, P, dmean)
-    spread_term = np.einsum("tij,tjx,txy,tiy->t", P, dK, sigma_x, dK, optimize=True)
-    trace_term = np.einsum("tij,tji->t", P, new.pol_covar)
-    logdet = 2.0 * (np.log(np.diagonal(reference.chol_pol_covar, axis1=1, axis2=2)).sum(1)
+    whiten = np.linalg.inv(L)  # (T, dU, dU), L⁻¹
+    mean_term = np.sum(np.einsum("tij,tj->ti", whiten, dmean) ** 2, axis=1)
+    spread_term = np.sum((whiten @ dK @ root_x) ** 2, axis=(1, 2))
+    trace_term = np.sum((whiten @ new.chol_pol_covar) ** 2, axis=(1, 2))
+    logdet = 2.0 * (np.log(np.diagonal(L, axis1=1, axis2=2)).sum(1)
                     - np.log(np.diagonal(new.chol_pol_covar, axis1=1, axis2=2)).sum(1))
     return 0.5 * (trace_term + mean_term + spread_term - new.dU + logdet)
