@@ -23,13 +23,16 @@ def _controller(rng, T, dU, dX, scale):
 def test_kl_is_nonnegative_for_huge_singular_state_covariance():
     rng = np.random.default_rng(0)
     T, dU, dX = 20, 3, 8
-    new, ref = _controller(rng, T, dU, dX, 0.1), _controller(rng, T, dU, dX, 1.0)
+    ref = _controller(rng, T, dU, dX, 1.0)
     B = rng.normal(size=(T, dX + dU, 4)) * 1e15  # rank 4 of 11, entries ~1e30
     sigma = B @ np.swapaxes(B, 1, 2)
-    mu = rng.normal(size=(T, dX + dU))
-    kl = kl_divergence(mu, sigma, new, ref)
+    # the gains differ only along directions the state never takes (the null space of
+    # sigma_x), so the exact spread term is 0 and rounding decides its sign
+    null = np.linalg.svd(np.swapaxes(B[:, :dX], 1, 2))[2][:, 4:]  # (T, dX - 4, dX)
+    dK = rng.normal(size=(T, dU, dX - 4)) @ null
+    new = LinearGaussianController(ref.K + dK, ref.k, 0.5 * ref.pol_covar)
+    kl = kl_divergence(np.zeros((T, dX + dU)), sigma, new, ref)
     assert np.all(kl >= 0)
-    assert np.all(kl > 1e20)  # the gains differ, so a huge spread gives a huge divergence
 
 
 def test_kl_of_a_controller_to_itself_is_zero_even_then():
