@@ -38,8 +38,8 @@ from envs.grasp_posture import NOMINAL_GRIP_YAW
 from envs.world import GraspWorld
 from gps.utils.io import atomic_write_bytes
 
-__all__ = ["DistanceDataConfig", "DistanceDataset", "dataset_dir", "generate_distance_dataset",
-           "make_world"]
+__all__ = ["DistanceDataConfig", "DistanceDataset", "dataset_dir", "dataset_key",
+           "generate_distance_dataset", "make_world"]
 
 _VERSION = 1  # bump when the sampling changes, so old caches are not reused
 
@@ -113,12 +113,16 @@ def make_world(config: DistanceDataConfig) -> GraspWorld:
     return GraspWorld(config.world_config(), [ConditionConfig(name) for name in config.objects])
 
 
-def dataset_dir(config: DistanceDataConfig, root: Path | None = None) -> Path:
-    """Cache folder of ``config``'s chunks, under ``root`` or ``cache_dir("datasets")``."""
+def dataset_key(config: DistanceDataConfig) -> str:
+    """Hash (16 hex digits) of every parameter of ``config`` and of its world config."""
     spec = json.dumps({"version": _VERSION, "data": asdict(config),
                        "world": repr(config.world_config())}, sort_keys=True)
-    key = hashlib.sha256(spec.encode()).hexdigest()[:16]
-    return (root or cache_dir("datasets")) / f"distance-{key}"
+    return hashlib.sha256(spec.encode()).hexdigest()[:16]
+
+
+def dataset_dir(config: DistanceDataConfig, root: Path | None = None) -> Path:
+    """Cache folder of ``config``'s chunks, under ``root`` or ``cache_dir("datasets")``."""
+    return (root or cache_dir("datasets")) / f"distance-{dataset_key(config)}"
 
 
 def generate_distance_dataset(config: DistanceDataConfig, root: Path | None = None,

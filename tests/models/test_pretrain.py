@@ -1,0 +1,50 @@
+import pytest
+import torch
+
+from gps_cli import pretrain
+from gps_cli.distance_data import DistanceDataConfig
+from gps_cli.main import main
+from models.cnn_policy import CNNPolicy, CNNPolicyConfig
+
+DATA = DistanceDataConfig(images=16, chunk_size=16, image_size=32, seed=2)
+
+
+@pytest.fixture(autouse=True)
+def private_cache(tmp_path, monkeypatch):
+    monkeypatch.setenv("GPS_GRASP_CACHE", str(tmp_path / "cache"))
+
+
+def test_load_or_train_caches_the_regressor(monkeypatch):
+    model = pretrain.load_or_train_regressor(DATA, epochs=1, seed=0, progress=False)
+    path = pretrain.pretrained_conv_path(DATA, epochs=1, seed=0)
+    assert path.exists() and "cache" in str(path)
+
+    def no_training(*args, **kwargs):
+        raise AssertionError("trained again instead of loading the cached regressor")
+
+    monkeypatch.setattr(pretrain, "train_distance_regressor", no_training)
+    cached = pretrain.load_or_train_regressor(DATA, epochs=1, seed=0, progress=False)
+    image = torch.rand(2, 3, 32, 32)
+    with torch.no_grad():
+        torch.testing.assert_close(cached(image), model(image), rtol=0, atol=0)
+    assert pretrain.pretrained_conv_path(DATA, epochs=2, seed=0) != path
+    policy = CNNPolicy(CNNPolicyConfig(image_size=32))
+    policy.load_conv_from(cached)
+    torch.testing.assert_close(policy.feature_points(image), model.trunk(image))
+
+
+def test_load_regressor_reads_weights_only(tmp_path):
+    path = tmp_path / "evil.pt"
+    torch.save({"trunk.conv1.weight": torch.zeros(1), "payload": object()}, path)
+    with pytest.raises(Exception, match="[Ww]eights only"):
+        pretrain.load_regressor(path)
+
+
+def test_cli_trains_saves_and_reports(tmp_path, capsys):
+    out = tmp_path / "regressor.pt"
+    assert main(["pretrain", "--images", "16", "--epochs", "1", "--image-size", "32",
+                 "--seed", "2", "--out", str(out), "--no-progress"]) == 0
+    report = capsys.readouterr().out
+    assert "validation" in report and "cm" in report and str(out) in report
+    model = pretrain.load_regressor(out)
+    assert model.target_mean.shape == (18,) and float(model.target_std.min()) > 0
