@@ -12,6 +12,7 @@ __all__ = ["main"]
 _COMMANDS: dict[str, tuple[str, str]] = {
     "check-env": ("gps_cli.check_env", "scripted grasp of every object; prints the outcome table"),
     "bench": ("gps_cli.bench", "speed benchmarks (env, core); one JSON object with --json"),
+    "pretrain": ("gps_cli.pretrain", "generate the distance-regressor data set and pretrain the conv layers"),  # noqa: E501
 }
 
 
