@@ -110,7 +110,9 @@ def _dynamics_figures(rng: np.random.Generator, repeats: int) -> dict[str, float
     X, U = _rollouts(A, B, rng)
     update = _median_ms(lambda: prior.update(dynamics_points(X, U)), max(1, repeats // 2))
     fit = _median_ms(lambda: fit_dynamics(X, U, prior), repeats)
-    return {"dynamics_fit_ms": fit, "dynamics_prior_update_ms": update,
+    evaluate = _median_ms(lambda: prior.evaluate(dynamics_points(X, U)), repeats)
+    return {"dynamics_fit_ms": fit, "dynamics_prior_eval_ms": evaluate,
+            "dynamics_prior_update_ms": update,
             "dynamics_prior_em_iterations": float(prior.last_em_iterations)}
 
 
@@ -140,6 +142,8 @@ def run_core(repeats: int = 7) -> dict[str, float]:
         ``lqr_backward_ms`` (KL-regularised backward pass, T=100, dX=32, dU=7),
         ``lqr_naive_ms`` and ``lqr_speedup_vs_naive`` (a per-step ``np.linalg`` loop, same
         run), ``dynamics_fit_ms`` (20 samples, with the GMM prior's evaluation),
+        ``dynamics_prior_eval_ms`` (that evaluation alone: responsibilities of all 20 × 99
+        points, per-step moments),
         ``dynamics_prior_update_ms`` (warm-started EM on the 20-sample buffer) and
         ``mdgps_iteration_ms`` (one point-mass MDGPS iteration: 4 conditions × 8 samples,
         1000 Adam steps in the S-step).

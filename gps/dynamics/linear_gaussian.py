@@ -95,15 +95,21 @@ def fit_linear_gaussian(inputs: np.ndarray, outputs: np.ndarray, prior: PriorTer
     N, T, dZ = inputs.shape
     points = np.concatenate([inputs, outputs], axis=2).transpose(1, 0, 2)
     mu = points.mean(axis=1)
-    centred = points - mu[:, None, :]
-    sigma = np.swapaxes(centred, 1, 2) @ centred / N
-    if prior is not None:
-        dmu = mu - prior.mu0
-        shrink = (N * prior.m / (N + prior.m))[:, None, None]
-        sigma = (N * sigma + prior.Phi + shrink * dmu[:, :, None] * dmu[:, None, :])
+    D = points.shape[2]
+    # Rows whose scatter matrix is N·Σ_emp, plus with a prior the row √(N·m/(N+m))·Δμ whose
+    # outer product is the mean-shift term: one batched product builds the whole numerator.
+    rows = np.empty((T, N + (prior is not None), D))
+    rows[:, :N] = points - mu[:, None, :]
+    if prior is None:
+        sigma = np.swapaxes(rows, 1, 2) @ rows / N
+    else:
+        rows[:, N] = np.sqrt(N * prior.m / (N + prior.m))[:, None] * (mu - prior.mu0)
+        sigma = np.swapaxes(rows, 1, 2) @ rows
+        sigma += prior.Phi
         sigma /= (N + prior.n0)[:, None, None]
-    sigma = 0.5 * (sigma + np.swapaxes(sigma, 1, 2))
-    sigma[:, :dZ, :dZ] += regularization * np.eye(dZ)
+    # Σ is symmetric up to rounding; only the returned covariance is symmetrised.
+    diagonal = np.arange(dZ)
+    sigma[:, diagonal, diagonal] += regularization
     F = np.swapaxes(np.linalg.solve(sigma[:, :dZ, :dZ], sigma[:, :dZ, dZ:]), 1, 2)
     f = mu[:, dZ:] - np.einsum("tyz,tz->ty", F, mu[:, :dZ])
     covar = sigma[:, dZ:, dZ:] - F @ sigma[:, :dZ, :dZ] @ np.swapaxes(F, 1, 2)

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -82,6 +82,19 @@ class GMMPrior:
         """Whether the mixture has been fitted."""
         return self.mixture.K > 0
 
+    def state_dict(self) -> dict[str, Any]:
+        """Buffer, mixture and seeding generator (for checkpoints)."""
+        return {"buffer": self._buffer, "mixture": self.mixture.state_dict(),
+                "rng": self._rng.bit_generator.state,
+                "last_em_iterations": self.last_em_iterations}
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        """Restore what :meth:`state_dict` saved (on a prior built with the same config)."""
+        self._buffer = np.array(state["buffer"], dtype=float)
+        self.mixture.load_state_dict(state["mixture"])
+        self._rng.bit_generator.state = state["rng"]
+        self.last_em_iterations = int(state["last_em_iterations"])
+
     def update(self, points: np.ndarray) -> None:
         """Add samples' points (N, T, D) to the buffer, keep the latest, refit the mixture."""
         c = self.config
@@ -106,13 +119,11 @@ class GMMPrior:
         N, T, D = points.shape
         mix = self.mixture
         weights = mix.responsibilities(points.reshape(N * T, D)).reshape(N, T, -1).mean(axis=0)
-        mu0 = weights @ mix.means
-        second = mix.covars + mix.means[:, :, None] * mix.means[:, None, :]
-        Phi = (weights @ second.reshape(len(second), D * D)).reshape(T, D, D)
-        Phi -= mu0[:, :, None] * mu0[:, None, :]
+        mu0, Phi = mix.moments(weights)
         points_seen = self._buffer.shape[0] * self._buffer.shape[1]
         strength = self.config.strength
         m = np.full(T, strength)
         # Clipped at 0: with fewer buffered points than D + 2 the formula goes negative.
         n0 = np.full(T, max(0.0, (points_seen - 2 - D) / points_seen * strength))
-        return PriorTerms(Phi * strength, mu0, m, n0)
+        Phi *= strength
+        return PriorTerms(Phi, mu0, m, n0)

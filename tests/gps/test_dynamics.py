@@ -105,3 +105,54 @@ def test_bad_dynamics_config_names_field(data, key):
 def test_unknown_dynamics_key_is_an_error():
     with pytest.raises(ConfigError, match="prior.max_cluster"):
         from_dict(DynamicsConfig, {"prior": {"max_cluster": 3}}, source="run.yaml")
+
+
+def _random_mixture(rng, K=5, D=13):
+    gmm = GaussianMixture()
+    H = rng.standard_normal((K, D, D))
+    gmm._set_parameters(rng.standard_normal((K, D)) * 3,
+                        H @ np.swapaxes(H, 1, 2) / D + 1e-3 * np.eye(D),
+                        np.log(rng.dirichlet(np.ones(K))))
+    return gmm
+
+
+def test_log_joint_matches_direct_gaussian_density():
+    from scipy.stats import multivariate_normal
+
+    rng = np.random.default_rng(5)
+    gmm = _random_mixture(rng)
+    points = rng.standard_normal((600, 13)) * 3  # > one chunk of the whitening products
+    direct = np.stack([w + multivariate_normal(mu, cov).logpdf(points) for w, mu, cov
+                       in zip(gmm.log_weights, gmm.means, gmm.covars, strict=True)], axis=1)
+    np.testing.assert_allclose(gmm.log_joint(points), direct, rtol=1e-10)
+    resp = np.exp(direct - direct.max(axis=1, keepdims=True))
+    np.testing.assert_allclose(gmm.responsibilities(points), resp / resp.sum(1, keepdims=True),
+                               rtol=1e-9, atol=1e-300)
+
+
+def test_moments_are_those_of_the_reweighted_mixture():
+    rng = np.random.default_rng(6)
+    gmm = _random_mixture(rng)
+    weights = rng.dirichlet(np.ones(gmm.K), size=3)
+    mu, sigma = gmm.moments(weights)
+    for w, m, s in zip(weights, mu, sigma, strict=True):
+        expected_mu = w @ gmm.means
+        d = gmm.means - expected_mu
+        expected = np.einsum("k,kij->ij", w, gmm.covars + d[:, :, None] * d[:, None, :])
+        np.testing.assert_allclose(m, expected_mu, rtol=1e-12)
+        np.testing.assert_allclose(s, expected, rtol=1e-10, atol=1e-12)
+
+
+def test_prior_state_round_trip():
+    rng = np.random.default_rng(7)
+    A, B = _system(rng)
+    config = GMMPriorConfig(min_samples_per_cluster=20)
+    prior, restored = GMMPrior(config), GMMPrior(config)
+    prior.update(dynamics_points(*_rollouts(A, B, 10, rng)))
+    restored.load_state_dict(prior.state_dict())
+    points = dynamics_points(*_rollouts(A, B, 4, rng))
+    for x, y in zip(prior.evaluate(points), restored.evaluate(points), strict=True):
+        np.testing.assert_array_equal(x, y)
+    prior.update(points)
+    restored.update(points)
+    np.testing.assert_array_equal(prior.mixture.covars, restored.mixture.covars)
