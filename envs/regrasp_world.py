@@ -124,7 +124,7 @@ class GraspRecord(NamedTuple):
     wrench: np.ndarray
     """Wrist force-torque (T, 6)."""
     orientation: np.ndarray
-    """Hand orientation quaternions (T, 4)."""
+    """Hand orientation: the gripper's x and z axes (T, 6)."""
     lifted: bool
     """The object was in the hand at the end of the lift (before the shaking)."""
     success: bool
@@ -298,7 +298,8 @@ class RegraspWorld:
         if shake and lifted:
             self._shake(pos + [0, 0, cfg.lift_height], rot, q_lift)
         success = self.held() if shake else lifted
-        return GraspRecord(*self._frames(steps), lifted, success)
+        tactile, fingers, wrench, orientation = self._frames(steps)
+        return GraspRecord(tactile, fingers, wrench, orientation, lifted, success)
 
     def _shake(self, pos: np.ndarray, rot: np.ndarray, q_lift: np.ndarray) -> None:
         """Strokes of ±``shake_offset`` and ±``shake_angle`` along and about each axis."""
@@ -325,7 +326,7 @@ class RegraspWorld:
     def _step(self) -> None:
         p.stepSimulation(physicsClientId=self.client)
 
-    def _frames(self, steps: list[tuple[np.ndarray, ...]]) -> tuple[np.ndarray, ...]:
+    def _frames(self, steps: list[tuple[np.ndarray, ...]]) -> list[np.ndarray]:
         """Average the physics steps of each 10 ms frame; returns one (T, ...) array each."""
         cfg = self.config
         n = len(steps)
@@ -338,7 +339,7 @@ class RegraspWorld:
             sums = np.zeros((cfg.frames, *values.shape[1:]))
             np.add.at(sums, frame, values)
             out.append((sums / counts.reshape(-1, *[1] * (values.ndim - 1))).astype(np.float32))
-        return tuple(out)
+        return out
 
     def held(self) -> bool:
         """True if the object touches a fingertip, not the table, and is 5 cm above its rest."""

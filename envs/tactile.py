@@ -18,7 +18,7 @@ The tactile image of a time step lays the two pads side by side, (7 rows, 8 colu
 0–3 the left finger's pad, 4–7 the right finger's, both seen from the object so that the same
 object position lands in mirrored columns. Other modalities per step (seed 001 Table I):
 finger joint positions (2), the wrist force-torque reading of the gripper base joint (6), and
-the hand orientation as a quaternion (4).
+the hand orientation as two axes of its rotation matrix (6).
 """
 
 from __future__ import annotations
@@ -128,8 +128,12 @@ class TactileSensors:
         return np.asarray(state[2], dtype=np.float64)
 
     def hand_orientation(self) -> np.ndarray:
-        """Quaternion (x, y, z, w) of the gripper frame, sign fixed so that w >= 0, (4,)."""
+        """The gripper frame's x and z axes in the base frame, (6,).
+
+        Two rotation-matrix columns rather than a quaternion: continuous (a top grasp sits
+        near a quaternion's w = 0, where its sign flips) and averaging over a frame is safe.
+        """
         state = p.getLinkState(self.robot.body, self.robot.eef_link,
                                computeForwardKinematics=True, physicsClientId=self.robot.client)
-        quat = np.asarray(state[5], dtype=np.float64)
-        return quat if quat[3] >= 0 else -quat
+        rot = np.array(p.getMatrixFromQuaternion(state[5])).reshape(3, 3)
+        return np.concatenate([rot[:, 0], rot[:, 2]])

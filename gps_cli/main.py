@@ -11,6 +11,7 @@ __all__ = ["main"]
 # subcommand -> (module, help). Each module defines ``add_arguments(parser)`` and ``run(args)``.
 _COMMANDS: dict[str, tuple[str, str]] = {
     "check-env": ("gps_cli.check_env", "scripted grasp of every object; prints the outcome table"),
+    "regrasp": ("gps_cli.regrasp", "tactile regrasping: collect data, predictor, REPS policies, distillation, eval"),  # noqa: E501
     "bench": ("gps_cli.bench", "speed benchmarks (env, core); one JSON object with --json"),
     "pretrain": ("gps_cli.pretrain", "generate the distance-regressor data set and pretrain the conv layers"),  # noqa: E501
 }

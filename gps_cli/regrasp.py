@@ -1,0 +1,73 @@
+"""``gps regrasp``: collect grasp data, evaluate the stability predictor (seed 001 Table I).
+
+Subcommands:
+    collect    random grasps of one object into a chunked, resumable data set folder
+    predictor  5-fold CV accuracy of the ST-HMP + linear SVM predictor per modality
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from gps.utils.config import load_yaml
+from regrasp.config import RegraspConfig
+from regrasp.data import collect, load_dataset
+from regrasp.predictor import FeatureExtractor, cross_validate, modality_features
+
+__all__ = ["add_arguments", "run"]
+
+_DEFAULT_CONFIG = Path(__file__).resolve().parent.parent / "configs" / "regrasp.yaml"
+_ROWS = (("tactile", "Tactile (ST-HMP)"), ("fingers", "Finger angles"),
+         ("wrench", "Force-torque"), ("orientation", "Hand orientation"),
+         ("all", "All features"))
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Register the subcommands and their options."""
+    parser.add_argument("--config", type=Path, default=_DEFAULT_CONFIG, help="run config YAML")
+    sub = parser.add_subparsers(dest="action", required=True)
+    c = sub.add_parser("collect", help="collect random grasps of one object")
+    c.add_argument("--object", required=True, choices=("cylinder", "box", "ball", "novel"))
+    c.add_argument("--grasps", type=int, required=True)
+    c.add_argument("--out", type=Path, default=None, help="folder (default runs/regrasp/OBJECT)")
+    c.add_argument("--seed", type=int, default=0)
+    c.add_argument("--workers", type=int, default=1, help="simulator processes")
+    c.add_argument("--chunk-size", type=int, default=25)
+    pr = sub.add_parser("predictor", help="seed 001 Table I: CV accuracy per modality")
+    pr.add_argument("--data", type=Path, required=True, help="a collected data set folder")
+    pr.add_argument("--sizes", type=int, nargs="+", default=[500, 1000],
+                    help="numbers of grasps to evaluate (capped at what was collected)")
+    pr.add_argument("--save", type=Path, default=None,
+                    help="write the dictionary and z-scoring (.npz) learned on all grasps")
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run the chosen subcommand; returns the exit status."""
+    config = load_yaml(RegraspConfig, args.config)
+    if args.action == "collect":
+        out = args.out or Path("runs/regrasp") / args.object
+        collect(config.episode_for(args.object), args.grasps, out, seed=args.seed,
+                chunk_size=args.chunk_size, workers=args.workers)
+        data = load_dataset(out)
+        print(f"{out}: {len(data.success)} grasps, success {100 * data.success.mean():.1f} %, "
+              f"lifted {100 * data.lifted.mean():.1f} %")
+        return 0
+    data = load_dataset(args.data)
+    n_all = len(data.success)
+    sizes = sorted({min(n, n_all) for n in args.sizes})
+    results: dict[int, dict[str, float]] = {}
+    for n in sizes:
+        subset = type(data)(*(a[:n] for a in data))
+        extractor = FeatureExtractor.fit(subset, config.features, seed=config.seed)
+        feats = modality_features(extractor, subset)
+        results[n] = {m: cross_validate(feats[m], subset.success, seed=config.seed)
+                      for m, _ in _ROWS}
+        if args.save and n == sizes[-1]:
+            extractor.save(args.save)
+    print(f"success rate of the data set: {100 * data.success.mean():.1f} % of {n_all} grasps")
+    print("| Features | " + " | ".join(f"{n} grasps, acc. %" for n in sizes) + " |")
+    print("|---|" + "---|" * len(sizes))
+    for key, label in _ROWS:
+        print(f"| {label} | " + " | ".join(f"{100 * results[n][key]:.1f}" for n in sizes) + " |")
+    return 0

@@ -1,0 +1,67 @@
+"""Run config of the regrasping pipeline: frozen dataclasses filled from configs/regrasp.yaml."""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+
+from envs.regrasp_world import EpisodeConfig
+from regrasp.sthmp import STHMPConfig
+
+__all__ = ["ObjectSettings", "REPSRunConfig", "RegraspConfig"]
+
+
+@dataclass(frozen=True)
+class ObjectSettings:
+    """Physical properties chosen per object for a 40–60 % failure rate (seed 001 §V-A)."""
+
+    mass: float = 0.3
+    """Kilograms."""
+    grip_force: float = 16.0
+    """Newtons per finger."""
+    friction: float = 0.5
+    """Lateral friction of the object."""
+
+
+@dataclass(frozen=True)
+class REPSRunConfig:
+    """Episodic REPS for one object's linear regrasp policy (seed 001 §IV, seed 000 §3.2)."""
+
+    epsilon: float = 1.0
+    """KL bound per update."""
+    updates: int = 5
+    """Policy updates."""
+    samples_per_update: int = 100
+    """Regrasps per update."""
+    max_regrasps: int = 3
+    """Regrasps per failed grasp."""
+    components: int = 5
+    """PCA components of the ST-HMP features (the policy's inputs)."""
+    init_std: tuple[float, ...] = (0.01, 0.01, 0.005, 0.1, 0.1, 0.5)
+    """Initial std of each output's weights (x, y, z m; roll, pitch, yaw rad) per unit input."""
+    min_std: float = 1e-3
+    """Floor added to the covariance diagonal (relative to init_std²)."""
+
+
+@dataclass(frozen=True)
+class RegraspConfig:
+    """The whole regrasping run."""
+
+    episode: EpisodeConfig = field(default_factory=EpisodeConfig)
+    """Base episode; ``object``, ``mass``, ``grip_force`` and ``friction`` come per object."""
+    objects: dict[str, ObjectSettings] = field(default_factory=dict)
+    """Per-object physics; an object absent here uses ``ObjectSettings()``."""
+    features: STHMPConfig = field(default_factory=STHMPConfig)
+    """ST-HMP sizes."""
+    reps: REPSRunConfig = field(default_factory=REPSRunConfig)
+    """Policy search."""
+    seed: int = 0
+    """Seed of dictionary learning, CV splits and policy sampling."""
+
+    def episode_for(self, name: str) -> EpisodeConfig:
+        """The episode config of object ``name``."""
+        s = self.objects.get(name, ObjectSettings())
+        if isinstance(s, dict):  # from_dict keeps dict values plain
+            s = ObjectSettings(**s)
+        return dataclasses.replace(self.episode, object=name, mass=s.mass,
+                                   grip_force=s.grip_force, friction=s.friction)

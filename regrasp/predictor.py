@@ -1,0 +1,112 @@
+"""Grasp stability predictor: ST-HMP features and a linear SVM (seed 001 §III, §V-A).
+
+Tactile sequences become ST-HMP descriptors (:mod:`regrasp.sthmp`); the other modalities
+(finger positions, wrist force-torque, hand orientation) are max-pooled over the same temporal
+pyramid (seed 001 §III-C, last paragraph), as ``[max x, max −x]`` per cell so the minimum
+survives too, and z-scored. A liblinear squared-hinge SVM (``LinearSVC(C=1)``) classifies.
+"""
+
+from __future__ import annotations
+
+import io
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from sklearn.decomposition import PCA
+from sklearn.model_selection import StratifiedKFold
+from sklearn.svm import LinearSVC
+
+from gps.utils.io import atomic_write_bytes
+from regrasp.data import GraspDataset
+from regrasp.sthmp import STHMPConfig, extract_patches, ksvd, sthmp_features, temporal_pyramid
+
+__all__ = ["MODALITIES", "FeatureExtractor", "cross_validate", "fit_pca", "modality_features"]
+
+MODALITIES = ("tactile", "fingers", "wrench", "orientation")
+
+
+def _pooled(frames: np.ndarray, levels: tuple[int, ...]) -> np.ndarray:
+    """Temporal-pyramid max pooling of ``[x, −x]``: (N, T, d) → (N, 2·d·Σ levels)."""
+    both = np.concatenate([frames, -frames], axis=-1)
+    return temporal_pyramid(both, levels).reshape(frames.shape[0], -1)
+
+
+@dataclass
+class FeatureExtractor:
+    """A learned dictionary plus the z-scoring of the non-tactile modalities.
+
+    Attributes:
+        config: ST-HMP sizes.
+        dictionary: (patch², M) K-SVD dictionary.
+        mean: Per-modality feature means of the non-tactile modalities.
+        std: Their standard deviations.
+    """
+
+    config: STHMPConfig
+    dictionary: np.ndarray
+    mean: dict[str, np.ndarray]
+    std: dict[str, np.ndarray]
+
+    @classmethod
+    def fit(cls, data: GraspDataset, config: STHMPConfig, seed: int = 0) -> FeatureExtractor:
+        """Learn the dictionary on non-zero patches of ``data.tactile`` and the z-scoring."""
+        rng = np.random.default_rng(seed)
+        patches = extract_patches(data.tactile, config.patch).reshape(-1, config.patch ** 2)
+        energy = np.einsum("nh,nh->n", patches, patches)
+        nonzero = np.where(energy > 1e-8)[0]
+        pick = rng.choice(nonzero, size=min(config.training_patches, nonzero.size),
+                          replace=False)
+        D, _ = ksvd(patches[pick], config.atoms, config.sparsity, config.ksvd_iterations, rng)
+        mean, std = {}, {}
+        for m in MODALITIES[1:]:
+            f = _pooled(getattr(data, m), config.temporal_levels)
+            mean[m], std[m] = f.mean(axis=0), np.maximum(f.std(axis=0), 1e-6)
+        return cls(config, D, mean, std)
+
+    def features(self, data: GraspDataset, modality: str) -> np.ndarray:
+        """Features (N, dim) of one modality (or ``"all"``, their concatenation)."""
+        if modality == "all":
+            return np.concatenate([self.features(data, m) for m in MODALITIES], axis=1)
+        if modality == "tactile":
+            return sthmp_features(data.tactile, self.dictionary, self.config)
+        f = _pooled(getattr(data, modality), self.config.temporal_levels)
+        return ((f - self.mean[modality]) / self.std[modality]).astype(np.float32)
+
+    def save(self, path: Path) -> None:
+        """Write the dictionary and z-scoring to an ``.npz`` atomically."""
+        buf = io.BytesIO()
+        arrays = {"dictionary": self.dictionary}
+        for m in self.mean:
+            arrays[f"mean_{m}"], arrays[f"std_{m}"] = self.mean[m], self.std[m]
+        np.savez(buf, **arrays)  # type: ignore[arg-type]
+        atomic_write_bytes(path, buf.getvalue())
+
+    @classmethod
+    def load(cls, path: Path, config: STHMPConfig) -> FeatureExtractor:
+        """Read what :meth:`save` wrote."""
+        with np.load(path) as z:
+            mods = MODALITIES[1:]
+            return cls(config, z["dictionary"], {m: z[f"mean_{m}"] for m in mods},
+                       {m: z[f"std_{m}"] for m in mods})
+
+
+def cross_validate(X: np.ndarray, y: np.ndarray, folds: int = 5, seed: int = 0) -> float:
+    """Mean accuracy of ``LinearSVC(C=1)`` over stratified k-fold CV (seed 001 §V-A-2)."""
+    accs = []
+    for train, test in StratifiedKFold(folds, shuffle=True, random_state=seed).split(X, y):
+        svm = LinearSVC(C=1.0, max_iter=10000).fit(X[train], y[train])
+        accs.append(float(np.mean(svm.predict(X[test]) == y[test])))
+    return float(np.mean(accs))
+
+
+def modality_features(extractor: FeatureExtractor, data: GraspDataset) -> dict[str, np.ndarray]:
+    """Features of every modality and of ``"all"`` (tactile computed once)."""
+    out = {m: extractor.features(data, m) for m in MODALITIES}
+    out["all"] = np.concatenate([out[m] for m in MODALITIES], axis=1)
+    return out
+
+
+def fit_pca(X: np.ndarray, components: int, seed: int = 0) -> PCA:
+    """PCA of ST-HMP features (seed 001 §IV-A): the policies' inputs."""
+    return PCA(components, random_state=seed).fit(X)

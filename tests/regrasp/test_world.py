@@ -1,0 +1,37 @@
+import numpy as np
+import pytest
+
+from envs.regrasp_world import EpisodeConfig, RegraspWorld
+
+
+@pytest.fixture(scope="module")
+def box_world():
+    world = RegraspWorld(EpisodeConfig(object="box", mass=0.4, grip_force=16.0, friction=0.5))
+    yield world
+    world.close()
+
+
+def test_centred_grasp_holds_and_off_centre_grasp_fails(box_world):
+    centred = box_world.run(np.zeros(6))
+    assert centred.lifted and centred.success
+    off = box_world.run(np.array([0.025, 0.0, 0.0, 0.0, 0.0, 0.0]))
+    assert not off.success
+    # the off-centre grasp loads the pads less during the lift
+    assert off.tactile[-30:].sum() < centred.tactile[-30:].sum()
+
+
+def test_tactile_zero_without_contact_and_nonzero_with_it(box_world):
+    missed = box_world.run(np.array([0.0, 0.0, 0.2, 0.0, 0.0, 0.0]), shake=False)
+    assert missed.tactile.shape == (130, 7, 8)
+    assert np.all(missed.tactile == 0) and not missed.success
+    held = box_world.run(np.zeros(6), shake=False)
+    left, right = held.tactile[-1, :, :4], held.tactile[-1, :, 4:]
+    assert left.sum() > 1.0 and right.sum() > 1.0  # both pads touch
+    assert held.fingers.shape == (130, 2) and held.wrench.shape == (130, 6)
+    np.testing.assert_allclose(np.linalg.norm(held.orientation[:, :3], axis=1), 1.0, atol=1e-3)
+
+
+def test_same_grasp_same_record(box_world):
+    offset = np.array([0.004, -0.003, 0.002, 0.05, -0.05, 0.3])
+    a, b = box_world.run(offset, shake=False), box_world.run(offset, shake=False)
+    np.testing.assert_array_equal(a.tactile, b.tactile)
