@@ -1,0 +1,109 @@
+"""Linear regrasp policies learned with episodic REPS (seed 001 §IV, seed 000 §2.2).
+
+A policy is a Gaussian N(μ, Σ) over θ, the 30 weights of ``W`` (6 × 5) in
+``(x, y, z, α, β, γ) = W φ`` (seed 000 eq. 1), φ the 5 largest PCA components of the ST-HMP
+features of the failed grasp (whitened). Rewards (seed 001 §V-B): 0 the regrasp is predicted
+to fail, 0.5 predicted to hold but dropped while shaking, 1 held.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import NamedTuple
+
+import numpy as np
+
+from gps.reps import reps_update
+from regrasp.config import REPSRunConfig
+
+__all__ = ["GraspOutcome", "LinearRegraspPolicy", "learn_policy", "regrasp_reward"]
+
+
+class GraspOutcome(NamedTuple):
+    """What the learner sees of one (re)grasp."""
+
+    phi: np.ndarray
+    """Policy features (n,) of the grasp's sensing window."""
+    predicted_success: bool
+    """The stability predictor's verdict."""
+    held: bool
+    """Still in the hand after the shaking."""
+
+
+def regrasp_reward(outcome: GraspOutcome) -> float:
+    """0 predicted fail, 0.5 predicted success but dropped, 1 held (seed 001 §V-B)."""
+    if not outcome.predicted_success:
+        return 0.0
+    return 1.0 if outcome.held else 0.5
+
+
+@dataclass
+class LinearRegraspPolicy:
+    """Gaussian over the weights of a linear map from features (n,) to a 6-DoF adjustment.
+
+    Attributes:
+        mean: μ (6·n,), row-major ``W``.
+        cov: Σ (6·n, 6·n).
+    """
+
+    mean: np.ndarray
+    cov: np.ndarray
+
+    @classmethod
+    def initial(cls, components: int, init_std: tuple[float, ...]) -> LinearRegraspPolicy:
+        """Zero mean and a diagonal covariance with ``init_std[k]`` for output k's weights."""
+        std = np.repeat(np.asarray(init_std, dtype=np.float64), components)
+        return cls(np.zeros(6 * components), np.diag(std**2))
+
+    def sample(self, rng: np.random.Generator) -> np.ndarray:
+        """θ ~ N(μ, Σ), (6·n,)."""
+        return rng.multivariate_normal(self.mean, self.cov)
+
+    @staticmethod
+    def adjustment(theta: np.ndarray, phi: np.ndarray) -> np.ndarray:
+        """``W φ`` (6,) for weights θ (6·n,) and features φ (n,)."""
+        return theta.reshape(6, -1) @ phi
+
+
+def learn_policy(grasp: Callable[[np.ndarray], GraspOutcome],
+                 random_grasp: Callable[[], np.ndarray], config: REPSRunConfig,
+                 rng: np.random.Generator) -> tuple[LinearRegraspPolicy, list[float]]:
+    """Learn one object's regrasp policy (seed 001 §V-B-1 procedure).
+
+    A random grasp predicted to fail is followed by up to ``max_regrasps`` regrasps, each with
+    a fresh θ from the policy, the adjustment adding to the previous grasp; regrasping stops
+    at a reward of 1. Every ``samples_per_update`` regrasps the policy takes a REPS step.
+
+    Args:
+        grasp: Runs a grasp at an offset (6,) and reports its outcome.
+        random_grasp: Draws a random initial grasp offset (6,).
+        config: REPS settings.
+        rng: Policy-sampling generator.
+
+    Returns:
+        The final policy and the mean reward of each batch (the learning curve).
+    """
+    policy = LinearRegraspPolicy.initial(config.components, config.init_std)
+    ridge = config.min_std**2 * np.diag(policy.cov)
+    curve = []
+    for _ in range(config.updates):
+        thetas, rewards = [], []
+        while len(rewards) < config.samples_per_update:
+            offset = random_grasp()
+            outcome = grasp(offset)
+            if outcome.predicted_success:
+                continue
+            for _ in range(config.max_regrasps):
+                theta = policy.sample(rng)
+                offset = offset + policy.adjustment(theta, outcome.phi)
+                outcome_new = grasp(offset)
+                thetas.append(theta)
+                rewards.append(regrasp_reward(outcome_new))
+                if rewards[-1] == 1.0 or len(rewards) == config.samples_per_update:
+                    break
+                outcome = outcome_new
+        R = np.array(rewards)
+        curve.append(float(R.mean()))
+        policy.mean, policy.cov, _ = reps_update(np.array(thetas), R, config.epsilon, ridge)
+    return policy, curve
