@@ -68,19 +68,32 @@ def test_traj_opt_reaches_every_target():
     assert np.all(info.success_rate > 0.5)
 
 
-@pytest.mark.parametrize("seed", [1, 3])
-def test_mdgps_global_policy_reaches_every_target(seed):
+def _mdgps_final_distances(seed, **config):
+    """Final distances of the global policy after 8 MDGPS iterations on ``_task(seed)``."""
     torch.set_num_threads(1)
     agent, cost, init = _task(seed)
     policy_opt = TorchPolicyOpt(TorchPolicyOptConfig(iterations=1000), agent.dO, agent.dU,
                                 lambda dO, dU: mlp(dO, dU, hidden=(40, 40)))  # any factory
-    algorithm = make_algorithm("mdgps", agent, cost, _config(), init, policy_opt)
+    algorithm = make_algorithm("mdgps", agent, cost, _config(**config), init, policy_opt)
     assert isinstance(algorithm, MDGPS)
     policy = policy_opt.policy
     assert np.all(_final_distances(agent, [policy] * agent.conditions) > 0.3)
     for _ in range(8):
         algorithm.iteration()
-    distances = _final_distances(agent, [policy] * agent.conditions)
+    return _final_distances(agent, [policy] * agent.conditions)
+
+
+@pytest.mark.parametrize("seed", [1, 3])
+def test_mdgps_global_policy_reaches_every_target(seed):
+    distances = _mdgps_final_distances(seed)
+    assert np.all(distances < REACH), distances
+
+
+@pytest.mark.parametrize("seed", [1, pytest.param(2, marks=pytest.mark.slow),
+                                  pytest.param(3, marks=pytest.mark.slow)])
+def test_mdgps_on_policy_reaches_every_target(seed):
+    # After iteration 0 every sample comes from the global policy; same budget as off-policy.
+    distances = _mdgps_final_distances(seed, sample_on_policy=True)
     assert np.all(distances < REACH), distances
 
 
