@@ -26,8 +26,10 @@ from models.distance_regressor import DistanceRegressor, train_regressor
 __all__ = ["DEFAULT_EPOCHS", "add_arguments", "load_or_train_regressor", "load_regressor",
            "pretrained_conv_path", "run", "save_regressor", "train_distance_regressor"]
 
-DEFAULT_EPOCHS = 30
-"""Epochs of the default pretraining (see the module figures in the pretrain report)."""
+DEFAULT_EPOCHS = 60
+"""Epochs of the default pretraining. Measured on 2000 images at 64x64 (seed 0): validation
+mean point error 3.3 cm after 30 epochs, 2.7 cm after 60 (gripper 4.6 cm, object 0.7 cm, vs
+9.9 cm and 3.8 cm for predicting the mean), still falling slowly."""
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:

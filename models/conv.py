@@ -24,7 +24,7 @@ def images_to_tensor(images: np.ndarray | torch.Tensor) -> torch.Tensor:
     t = torch.as_tensor(images)
     if t.dtype != torch.uint8 or t.dim() != 4 or t.shape[-1] != 3:
         raise ValueError(f"images must be uint8 (B, H, W, 3), got {t.dtype} {tuple(t.shape)}")
-    return t.permute(0, 3, 1, 2).float().div_(255.0)
+    return t.permute(0, 3, 1, 2).contiguous().float().div_(255.0)  # NCHW in memory too
 
 
 class ConvTrunk(nn.Module):
