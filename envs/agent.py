@@ -7,6 +7,8 @@ images (the trajectory-only stage, which never looks at the camera) only the las
 
 from __future__ import annotations
 
+import time
+
 import numpy as np
 
 from envs.world import GraspWorld
@@ -34,12 +36,16 @@ class GraspAgent:
         self.dO = (int(np.prod(self.image_shape)) if images else 0) + self.dX + 9
         self.T = world.config.episode_steps
         self.conditions = len(world.conditions)
+        self.render_seconds = 0.0
+        """Wall time spent rendering camera frames so far (for the phase timings)."""
 
     def observation(self, x: np.ndarray) -> np.ndarray:
         """The observation (dO,) float32 in the current world state with state ``x``."""
         parts = [x.astype(np.float32), self.world.target_points.astype(np.float32)]
         if self.images:
+            start = time.perf_counter()
             pixels = self.world.render().transpose(2, 0, 1).reshape(-1)
+            self.render_seconds += time.perf_counter() - start
             parts.insert(0, pixels.astype(np.float32) / 255.0)
         return np.concatenate(parts)
 

@@ -268,7 +268,8 @@ class _Footprint:
             self.heights.append(height)
 
     def mesh(self) -> trimesh.Trimesh:
-        return extrude_footprint(np.array(self.points), np.array(self.triangles), self.heights)
+        return extrude_footprint(np.array(self.points), np.array(self.triangles),
+                                 np.array(self.heights))
 
 
 def _star_loop(radius_at: Callable[[np.ndarray], np.ndarray], angles: np.ndarray) -> np.ndarray:

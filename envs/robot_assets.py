@@ -17,6 +17,7 @@ import importlib.metadata
 import sysconfig
 import xml.etree.ElementTree as ET
 from pathlib import Path
+from typing import cast
 
 import numpy as np
 import trimesh
@@ -168,7 +169,7 @@ def _rewrite_link(link: ET.Element, visual: str, share: Path, folder: Path) -> N
         return
     collision_mesh = next((c for c in collisions if c.find("geometry/mesh") is not None), None)
     for v in visuals:
-        mesh = v.find("geometry/mesh")
+        mesh: ET.Element | None = v.find("geometry/mesh")
         if mesh is None:
             continue  # primitives are already cheap
         if collision_mesh is not None:
@@ -197,7 +198,7 @@ def _simplified_mesh(path: Path, folder: Path) -> Path:
     out = folder / "meshes" / f"{path.parent.name}_{path.stem}.obj"
     if not out.is_file():
         try:
-            mesh = trimesh.load(path, force="mesh")
+            mesh = cast(trimesh.Trimesh, trimesh.load(path, force="mesh"))
         except Exception as err:  # trimesh raises many types for unreadable files
             raise ValueError(f"cannot read robot mesh {path}: {err}") from err
         target = int(np.clip(_KEEP_FRACTION * len(mesh.faces), _MIN_FACES, _MAX_FACES))

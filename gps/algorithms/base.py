@@ -2,8 +2,11 @@
 
 from __future__ import annotations
 
-from collections.abc import Sequence
-from typing import NamedTuple
+import dataclasses
+import time
+from collections.abc import Iterator, Sequence
+from contextlib import contextmanager
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -85,29 +88,94 @@ class GPSAlgorithm:
         prior = config.dynamics.prior
         self.dynamics_priors = [GMMPrior(prior) if prior else None for _ in range(M)]
         self._previous: list[tuple[LinearGaussianController, ConditionFit]] = []
+        self.last_timings: dict[str, float] = {}
+        self._timer_stack: list[float] = []
+        """Seconds spent in each phase of the latest iteration (sampling, dynamics,
+        policy_linearization, traj_opt, policy_training)."""
+
+    @contextmanager
+    def _timed(self, phase: str) -> Iterator[None]:
+        """Add the block's wall time to ``last_timings[phase]``, nested phases excluded.
+
+        A nested phase's time counts for the nested phase only (MDGPS trains the policy
+        inside its iteration-0 references).
+        """
+        start = time.perf_counter()
+        self._timer_stack.append(0.0)
+        try:
+            yield
+        finally:
+            elapsed = time.perf_counter() - start
+            nested = self._timer_stack.pop()
+            self.last_timings[phase] = self.last_timings.get(phase, 0.0) + elapsed - nested
+            if self._timer_stack:
+                self._timer_stack[-1] += elapsed
 
     def iteration(self) -> IterationInfo:
         """Run one iteration of the algorithm and return its diagnostics."""
         M = self.agent.conditions
-        samples = [self._collect(m) for m in range(M)]
-        fits = [self._fit_condition(m, samples[m]) for m in range(M)]
-        references = self._references(samples)
-        if self._previous:
+        self.last_timings = {}
+        with self._timed("sampling"):
+            samples = [self._collect(m) for m in range(M)]
+        with self._timed("dynamics"):
+            fits = [self._fit_condition(m, samples[m]) for m in range(M)]
+        with self._timed("policy_linearization"):
+            references = self._references(samples)
+        with self._timed("traj_opt"):
+            if self._previous:
+                for m in range(M):
+                    self.step_mult[m] = self._adapted_step(m, references[m], fits[m])
+            kl = np.zeros(M)
             for m in range(M):
-                self.step_mult[m] = self._adapted_step(m, references[m], fits[m])
-        kl = np.zeros(M)
-        for m in range(M):
-            eps = kl_bound(self.config.step, self.step_mult[m], self.agent.T)
-            result = optimize_trajectory(fits[m].dynamics, fits[m].cost, references[m], eps,
-                                         self.eta[m], self.config.traj_opt)
-            self.controllers[m], self.eta[m], kl[m] = result.controller, result.eta, result.kl
-        self._after_c_step(samples)
+                eps = kl_bound(self.config.step, self.step_mult[m], self.agent.T)
+                result = optimize_trajectory(fits[m].dynamics, fits[m].cost, references[m],
+                                             eps, self.eta[m], self.config.traj_opt)
+                self.controllers[m], self.eta[m], kl[m] = (result.controller, result.eta,
+                                                           result.kl)
+        with self._timed("policy_training"):
+            self._after_c_step(samples)
         self._previous = list(zip(references, fits, strict=True))
         self.iteration_count += 1
         costs = [np.sum([self.cost.evaluate(s.X, s.U, s.success).l.sum() for s in sl])
                  / len(sl) for sl in samples]
         return IterationInfo(np.array(costs), np.array([sl.success.mean() for sl in samples]),
                              self.step_mult.copy(), kl, self.eta.copy())
+
+    def state_dict(self) -> dict[str, Any]:
+        """Everything the iterations so far changed, as arrays and plain data.
+
+        With :meth:`load_state_dict` on an algorithm built from the same agent, cost and
+        config, the next iteration is the one an uninterrupted run would have made.
+        """
+        return {
+            "controllers": [c.state_dict() for c in self.controllers],
+            "step_mult": self.step_mult.copy(), "eta": self.eta.copy(),
+            "iteration_count": self.iteration_count,
+            "rng": self.rng.bit_generator.state,
+            "dynamics_priors": [p.state_dict() if p is not None else None
+                                for p in self.dynamics_priors],
+            "previous": [{"reference": ref.state_dict(),
+                          "dynamics": {f.name: getattr(fit.dynamics, f.name)
+                                       for f in dataclasses.fields(fit.dynamics)},
+                          "cost": fit.cost._asdict()} for ref, fit in self._previous],
+        }
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        """Restore what :meth:`state_dict` saved."""
+        self.controllers = [LinearGaussianController.from_state_dict(c)
+                            for c in state["controllers"]]
+        self.step_mult = np.array(state["step_mult"], dtype=float)
+        self.eta = np.array(state["eta"], dtype=float)
+        self.iteration_count = int(state["iteration_count"])
+        self.rng.bit_generator.state = state["rng"]
+        for prior, prior_state in zip(self.dynamics_priors, state["dynamics_priors"],
+                                      strict=True):
+            if prior is not None:
+                prior.load_state_dict(prior_state)
+        self._previous = [
+            (LinearGaussianController.from_state_dict(p["reference"]),
+             ConditionFit(LinearGaussianDynamics(**p["dynamics"]), QuadraticCost(**p["cost"])))
+            for p in state["previous"]]
 
     def _collect(self, m: int) -> SampleList:
         policy = self._sampling_policy(m)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 
@@ -43,13 +44,27 @@ class MDGPS(GPSAlgorithm):
 
     def _references(self, samples: Sequence[SampleList]) -> list[LinearGaussianController]:
         if self.iteration_count == 0:
-            self._after_c_step(samples)
+            with self._timed("policy_training"):
+                self._after_c_step(samples)
         fits = [self.policy_opt.policy.prob(s.obs) for s in samples]
         if self.policy_prior is not None:
             self.policy_prior.update(np.concatenate(
                 [policy_points(s.X, mu) for s, (mu, _) in zip(samples, fits, strict=True)]))
         return [linearize_policy(s.X, mu, sigma.mean(axis=0), self.policy_prior)
                 for s, (mu, sigma) in zip(samples, fits, strict=True)]
+
+    def state_dict(self) -> dict[str, Any]:
+        """The base state plus the global policy's optimiser and the policy prior."""
+        return {**super().state_dict(), "policy_opt": self.policy_opt.state_dict(),
+                "policy_prior": (self.policy_prior.state_dict()
+                                 if self.policy_prior is not None else None)}
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        """Restore what :meth:`state_dict` saved."""
+        super().load_state_dict(state)
+        self.policy_opt.load_state_dict(state["policy_opt"])
+        if self.policy_prior is not None:
+            self.policy_prior.load_state_dict(state["policy_prior"])
 
     def _after_c_step(self, samples: Sequence[SampleList]) -> None:
         """S-step: train the global policy toward every local controller on its samples."""

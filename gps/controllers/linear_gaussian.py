@@ -85,3 +85,14 @@ class LinearGaussianController:
     def mean_actions(self, X: np.ndarray) -> np.ndarray:
         """Mean actions ``K_t x_t + k_t`` for states ``X`` of shape (..., T, dX) -> (..., T, dU)."""
         return np.einsum("tux,...tx->...tu", self.K, X) + self.k
+
+    def state_dict(self) -> dict[str, np.ndarray]:
+        """The arrays that define the controller (for checkpoints)."""
+        return {"K": self.K, "k": self.k, "pol_covar": self.pol_covar,
+                "inv_pol_covar": self.inv_pol_covar}
+
+    @classmethod
+    def from_state_dict(cls, state: dict[str, np.ndarray]) -> LinearGaussianController:
+        """Rebuild a controller saved by :meth:`state_dict`."""
+        return cls(np.array(state["K"]), np.array(state["k"]), np.array(state["pol_covar"]),
+                   np.array(state["inv_pol_covar"]))

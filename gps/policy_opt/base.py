@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from typing import Protocol
+from typing import Any, Protocol
 
 import numpy as np
 
@@ -39,4 +39,12 @@ class PolicyOpt(Protocol):
             target_prec: Target precisions, shape (N, T, dU, dU).
             target_wt: Per-sample, per-step weights, shape (N, T).
         """
+        ...
+
+    def state_dict(self) -> dict[str, Any]:
+        """Everything training changed (weights, optimiser, normalisation, RNG): checkpoints."""
+        ...
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        """Restore what :meth:`state_dict` saved."""
         ...

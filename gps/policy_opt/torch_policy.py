@@ -9,6 +9,7 @@ from typing import Any
 import numpy as np
 import torch
 from torch import nn
+from tqdm import tqdm
 
 __all__ = ["NetworkFactory", "TorchPolicy", "TorchPolicyOpt", "TorchPolicyOptConfig", "mlp"]
 
@@ -50,6 +51,8 @@ class TorchPolicyOptConfig:
     """Floor of the frozen normalisation's standard deviation."""
     seed: int = 0
     """Seed of the network initialisation and the batch order."""
+    progress: bool = False
+    """Show a progress bar over the Adam steps of each update."""
 
     def __post_init__(self) -> None:
         if self.iterations < 1 or self.batch_size < 1:
@@ -167,7 +170,9 @@ class TorchPolicyOpt:
         batch = min(self.config.batch_size, N * T)
         losses = []
         policy.network.train()
-        for _ in range(self.config.iterations):
+        steps = tqdm(range(self.config.iterations), desc="S-step", unit="step", leave=False,
+                     disable=not self.config.progress)
+        for _ in steps:
             idx = torch.randint(N * T, (batch,), generator=self._generator)
             diff = policy.network(inputs[idx]) - targets[idx]
             loss = torch.einsum("bi,bij,bj->", diff, weighted_prec[idx], diff) / (2 * batch)
@@ -177,6 +182,20 @@ class TorchPolicyOpt:
             losses.append(loss.item())
         policy.network.eval()
         self.last_loss = float(np.mean(losses[-100:]))
+
+    def state_dict(self) -> dict[str, Any]:
+        """Policy, Adam state, batch-order generator and normalisation flag (checkpoints)."""
+        return {"policy": self._policy.state_dict(), "optimizer": self._optimizer.state_dict(),
+                "generator": self._generator.get_state(), "normalised": self._normalised,
+                "last_loss": self.last_loss}
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        """Restore what :meth:`state_dict` saved."""
+        self._policy.load_state_dict(state["policy"])
+        self._optimizer.load_state_dict(state["optimizer"])
+        self._generator.set_state(state["generator"])
+        self._normalised = bool(state["normalised"])
+        self.last_loss = float(state["last_loss"])
 
     def _freeze_normalisation(self, flat_obs: np.ndarray) -> None:
         mean = flat_obs.mean(axis=0)

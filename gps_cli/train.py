@@ -1,0 +1,74 @@
+"""``gps train CONFIG [--out DIR] [--seed N] [--set key=value ...] [--resume]``."""
+
+from __future__ import annotations
+
+import argparse
+import time
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from configs import config_path
+from gps.utils.config import ConfigError, from_dict
+
+__all__ = ["add_arguments", "apply_overrides", "load_run_config", "run"]
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Options of ``gps train``."""
+    parser.add_argument("config", help="a shipped config name (e.g. quickstart) or a YAML path")
+    parser.add_argument("--out", type=Path, help="run directory (default: runs/NAME-seedN)")
+    parser.add_argument("--seed", type=int, help="override the config's seed")
+    parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                        help="override a config value by dotted key, e.g. stage2.iterations=5")
+    parser.add_argument("--resume", action="store_true",
+                        help="continue the run in --out from its last checkpoint")
+    parser.add_argument("--no-progress", action="store_true", help="hide the progress bars")
+
+
+def apply_overrides(data: dict[str, Any], overrides: list[str]) -> dict[str, Any]:
+    """Apply ``key.sub=value`` overrides (values parsed as YAML) to plain config data.
+
+    Raises:
+        ConfigError: An override without ``=``.
+    """
+    for item in overrides:
+        key, sep, text = item.partition("=")
+        if not sep or not key:
+            raise ConfigError(f"--set needs KEY=VALUE, got {item!r}")
+        node = data
+        *parents, leaf = key.split(".")
+        for part in parents:
+            node = node.setdefault(part, {})
+            if not isinstance(node, dict):
+                raise ConfigError(f"--set {key}: '{part}' is not a section")
+        node[leaf] = yaml.safe_load(text)
+    return data
+
+
+def load_run_config(name: str, overrides: list[str] = (), seed: int | None = None):  # type: ignore[no-untyped-def,assignment]
+    """The :class:`RunConfig` of a shipped config or YAML file, with overrides applied."""
+    from pipelines.visuomotor.config import RunConfig
+
+    path = config_path(name)
+    data = yaml.safe_load(path.read_text()) or {}
+    if not isinstance(data, dict):
+        raise ConfigError(f"{path} must hold a YAML mapping at the top level")
+    apply_overrides(data, list(overrides))
+    if seed is not None:
+        data["seed"] = seed
+    return from_dict(RunConfig, data, source=str(path)), path
+
+
+def run(args: argparse.Namespace) -> int:
+    """Train; print where the run went and how long it took."""
+    from pipelines.visuomotor.train import train
+
+    config, path = load_run_config(args.config, args.set, args.seed)
+    out = args.out or Path("runs") / f"{path.stem}-seed{config.seed}"
+    start = time.perf_counter()
+    policy = train(config, out, resume=args.resume, progress=not args.no_progress)
+    print(f"policy: {policy}\nrun directory: {out}\nwall time: "
+          f"{time.perf_counter() - start:.0f} s")
+    return 0

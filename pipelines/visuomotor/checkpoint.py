@@ -1,0 +1,65 @@
+"""Checkpoints as plain data: nested dicts of numbers, strings, arrays and tensors.
+
+``torch.save`` writes them (atomically) and ``torch.load(..., weights_only=True)`` reads
+them, so a checkpoint from someone else is data, never code. NumPy arrays travel as tensors
+tagged ``{"__ndarray__": tensor}`` and come back as arrays.
+"""
+
+from __future__ import annotations
+
+import io
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from gps.utils.io import atomic_write_bytes
+
+__all__ = ["load_checkpoint", "save_checkpoint"]
+
+_TAG = "__ndarray__"
+
+
+def _encode(value: Any) -> Any:
+    if isinstance(value, np.ndarray):
+        return {_TAG: torch.from_numpy(np.ascontiguousarray(value))}
+    if isinstance(value, np.generic):
+        return value.item()
+    if isinstance(value, dict):
+        return {k: _encode(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_encode(v) for v in value]
+    return value
+
+
+def _decode(value: Any) -> Any:
+    if isinstance(value, dict):
+        if set(value) == {_TAG}:
+            return value[_TAG].numpy()
+        return {k: _decode(v) for k, v in value.items()}
+    if isinstance(value, list):
+        return [_decode(v) for v in value]
+    return value
+
+
+def save_checkpoint(path: Path, state: dict[str, Any]) -> Path:
+    """Write ``state`` to ``path`` atomically (a reader never sees half a checkpoint)."""
+    buffer = io.BytesIO()
+    torch.save(_encode(state), buffer)
+    return atomic_write_bytes(path, buffer.getvalue())
+
+
+def load_checkpoint(path: Path) -> dict[str, Any]:
+    """Read a checkpoint written by :func:`save_checkpoint` (tensors and plain data only).
+
+    Raises:
+        ValueError: The file is not a checkpoint (the message names it).
+    """
+    try:
+        state = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as err:  # torch raises several types for a corrupt or foreign file
+        raise ValueError(f"{path} is not a readable checkpoint: {err}") from err
+    if not isinstance(state, dict):
+        raise ValueError(f"{path} is not a checkpoint (top level is {type(state).__name__})")
+    return _decode(state)

@@ -1,0 +1,151 @@
+"""The run config of a visuomotor MDGPS training run (seed 002): one YAML file per policy."""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+
+from envs.config import ConditionConfig, WorldConfig
+from gps.algorithms import AlgorithmConfig, algorithm_names
+from gps.controllers.initializers import InitLQRConfig
+from gps.cost import ActionCostConfig, EndEffectorCostConfig, GraspCostConfig
+from gps.dynamics.linear_gaussian import DynamicsConfig
+from gps.dynamics.prior import GMMPriorConfig
+from gps.traj_opt.optimizer import TrajOptConfig
+from gps.traj_opt.step_size import StepSizeConfig
+from models.cnn_policy import CNNPolicyConfig
+
+__all__ = ["CostConfig", "EvaluationConfig", "PolicyConfig", "RunConfig", "StageConfig"]
+
+
+@dataclass(frozen=True)
+class CostConfig:
+    """Seed 002 eq. (1)-(2): end-effector distance, torques, and the final grasp outcome."""
+
+    eef: EndEffectorCostConfig = field(default_factory=lambda: EndEffectorCostConfig(
+        start=14, size=9, w_l2=10.0, w_log=1.0, alpha=1e-5, final_weight=10.0))
+    """Distance of the 3 gripper points to the grasp posture (state entries 14..22)."""
+    action: ActionCostConfig = field(default_factory=lambda: ActionCostConfig(w_u=1e-3))
+    """Torque penalty ``w_u·‖u‖²`` (Nm²). The seed's w_u = 1 is for its own units; with
+    Baxter's torques in Nm it would forbid moving, so we scale it down."""
+    grasp: GraspCostConfig = field(default_factory=GraspCostConfig)
+    """Final-step ``w_g·C_grasp`` (−10 success, +1 failure)."""
+
+
+@dataclass(frozen=True)
+class StageConfig:
+    """One training stage: an algorithm, its budget and its settings."""
+
+    algorithm: str = "traj_opt"
+    """Registered algorithm name (``traj_opt``, ``mdgps``, or one a researcher adds)."""
+    iterations: int = 15
+    """Most iterations of the stage."""
+    samples_per_iteration: int = 30
+    """Rollouts per iteration, split equally across the conditions."""
+    target_success: float | None = None
+    """Stop early once every condition's samples reach this success rate (None: never)."""
+    step: StepSizeConfig = field(default_factory=StepSizeConfig)
+    """KL step and its adaptation bounds."""
+    traj_opt: TrajOptConfig = field(default_factory=TrajOptConfig)
+    """η search of the C-step."""
+    sample_on_policy: bool = False
+    """MDGPS: sample the global policy instead of the local controllers."""
+
+    def __post_init__(self) -> None:
+        if self.algorithm not in algorithm_names():
+            raise ValueError(f"unknown algorithm {self.algorithm!r}; registered: "
+                             f"{algorithm_names()}")
+        if self.iterations < 0:
+            raise ValueError(f"stage iterations must be >= 0, got {self.iterations}")
+        if self.samples_per_iteration < 1:
+            raise ValueError(f"samples_per_iteration must be >= 1, got "
+                             f"{self.samples_per_iteration}")
+        if self.target_success is not None and not 0 <= self.target_success <= 1:
+            raise ValueError(f"target_success must be in [0, 1], got {self.target_success}")
+
+    def algorithm_config(self, conditions: int, dynamics: DynamicsConfig, seed: int,
+                         policy_prior: GMMPriorConfig | None = None) -> AlgorithmConfig:
+        """The core's :class:`AlgorithmConfig` for ``conditions`` conditions."""
+        per_condition = max(1, self.samples_per_iteration // conditions)
+        return AlgorithmConfig(samples_per_condition=per_condition, step=self.step,
+                               dynamics=dynamics, traj_opt=self.traj_opt,
+                               policy_prior=policy_prior,
+                               sample_on_policy=self.sample_on_policy, seed=seed)
+
+
+@dataclass(frozen=True)
+class PolicyConfig:
+    """The global CNN policy and its S-step."""
+
+    network: CNNPolicyConfig = field(default_factory=CNNPolicyConfig)
+    """CNN sizes (seed 002 Fig. 2)."""
+    iterations: int = 400
+    """Adam steps per S-step."""
+    batch_size: int = 32
+    """Time steps per Adam step."""
+    learning_rate: float = 1e-3
+    """Adam learning rate."""
+    pretrained_conv: bool = True
+    """Initialise the conv layers from the distance regressor (seed 002 §III-B)."""
+    pretrain_images: int = 2000
+    """Images of the regressor's data set."""
+    pretrain_epochs: int = 15
+    """Regressor training epochs."""
+    policy_prior: GMMPriorConfig | None = field(
+        default_factory=lambda: GMMPriorConfig(min_samples_per_cluster=20))
+    """GMM prior of the policy linearisation; None: plain regression."""
+
+
+@dataclass(frozen=True)
+class EvaluationConfig:
+    """Evaluation of the final global policy on the training conditions."""
+
+    trials: int = 20
+    """Rollouts per condition."""
+    position_noise: float = 0.003
+    """Std of the object's placement jitter per trial, metres (the posture follows it)."""
+
+
+@dataclass(frozen=True)
+class RunConfig:
+    """A whole training run: world, conditions, cost, the two stages and the policy."""
+
+    objects: tuple[str, ...] = ("sphere", "cylinder", "cube")
+    """Training shapes (seed 002 §IV-B); any object name or mesh/URDF path."""
+    positions: tuple[tuple[float, float], ...] = ((0.68, -0.50),)
+    """Object placements (x, y); conditions are objects × positions."""
+    seed: int = 0
+    """Seed of everything random in the run."""
+    world: WorldConfig = field(default_factory=WorldConfig)
+    """The simulated world."""
+    cost: CostConfig = field(default_factory=CostConfig)
+    """The cost of eq. (1)-(2)."""
+    init: InitLQRConfig = field(default_factory=lambda: InitLQRConfig(dt=0.025, init_var=1.0))
+    """Initial controllers: LQR holding the start pose with action variance ``init_var``."""
+    dynamics: DynamicsConfig = field(default_factory=DynamicsConfig)
+    """Dynamics fit with its GMM prior."""
+    stage1: StageConfig = field(default_factory=lambda: StageConfig(
+        algorithm="traj_opt", iterations=15, target_success=0.5))
+    """Pretraining of the local controllers without vision."""
+    stage2: StageConfig = field(default_factory=lambda: StageConfig(
+        algorithm="mdgps", iterations=3))
+    """MDGPS with the CNN policy."""
+    policy: PolicyConfig = field(default_factory=PolicyConfig)
+    """The global policy."""
+    evaluation: EvaluationConfig = field(default_factory=EvaluationConfig)
+    """Final evaluation."""
+
+    def __post_init__(self) -> None:
+        if not self.objects:
+            raise ValueError("objects must name at least one training object")
+        if not self.positions:
+            raise ValueError("positions must hold at least one (x, y)")
+
+    def conditions(self) -> list[ConditionConfig]:
+        """The training conditions, objects × positions."""
+        return [ConditionConfig(name, position=pos) for name in self.objects
+                for pos in self.positions]
+
+    def with_overrides(self, **changes: object) -> RunConfig:
+        """A copy with top-level fields replaced."""
+        return dataclasses.replace(self, **changes)  # type: ignore[arg-type]

@@ -1,0 +1,41 @@
+"""The learning curve of a run: success rate and cost per iteration, both stages."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+__all__ = ["plot_learning_curve"]
+
+
+def plot_learning_curve(records: list[dict[str, Any]], path: Path) -> Path:
+    """Plot per-iteration success (mean and per condition) and mean cost to a PNG."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, (ax_s, ax_c) = plt.subplots(1, 2, figsize=(10, 3.6))
+    x = np.arange(len(records))
+    success = np.array([r["success"] for r in records]) if records else np.zeros((0, 1))
+    for m in range(success.shape[1]):
+        ax_s.plot(x, success[:, m], alpha=0.4, lw=1, label=f"condition {m}")
+    ax_s.plot(x, success.mean(axis=1) if records else x, "k-", lw=2, label="mean")
+    ax_c.plot(x, [np.mean(r["cost"]) for r in records], "k-", lw=2)
+    boundary = sum(r["stage"] == "stage1" for r in records)
+    for ax in (ax_s, ax_c):
+        ax.axvline(boundary - 0.5, color="gray", ls="--", lw=1)
+        ax.set_xlabel("iteration (dashed: stage 1 | stage 2)")
+    ax_s.set_ylabel("grasp success (samples)")
+    ax_s.set_ylim(-0.05, 1.05)
+    ax_s.legend(fontsize=7)
+    ax_c.set_ylabel("mean sample cost")
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_suffix(".tmp.png")
+    fig.savefig(tmp, dpi=110)
+    plt.close(fig)
+    tmp.replace(path)
+    return path

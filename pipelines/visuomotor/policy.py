@@ -1,0 +1,46 @@
+"""The trained global policy on disk: the CNN's weights, normalisation and noise, and config."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import torch
+from torch import nn
+
+from gps.policy_opt import TorchPolicy, TorchPolicyOpt
+from gps.utils.config import from_dict, to_dict
+from models.cnn_policy import CNNPolicy
+from pipelines.visuomotor.checkpoint import load_checkpoint, save_checkpoint
+from pipelines.visuomotor.config import RunConfig
+
+__all__ = ["FlatCNN", "load_policy", "save_policy"]
+
+
+class FlatCNN(nn.Module):
+    """Adapter: the CNN policy on the flat observations GPS samples hold (see ``envs.agent``)."""
+
+    def __init__(self, cnn: CNNPolicy):
+        super().__init__()
+        self.cnn = cnn
+
+    def forward(self, obs: torch.Tensor) -> torch.Tensor:
+        """Torques (B, dU) for flat observations (B, dO)."""
+        return self.cnn.forward_flat(obs)
+
+
+def save_policy(path: Path, policy_opt: TorchPolicyOpt, config: RunConfig) -> Path:
+    """Write the global policy and the run config it was trained with, atomically."""
+    return save_checkpoint(path, {"config": to_dict(config),
+                                  "policy": policy_opt.policy.state_dict()})
+
+
+def load_policy(path: Path) -> tuple[TorchPolicy, RunConfig]:
+    """The policy saved by :func:`save_policy`, ready to act, and its run config."""
+    state: dict[str, Any] = load_checkpoint(path)
+    config = from_dict(RunConfig, state["config"], source=str(path))
+    net = config.policy.network
+    policy = TorchPolicy(FlatCNN(CNNPolicy(net)), net.observation_dim, net.action_dim)
+    policy.load_state_dict(state["policy"])
+    policy.network.eval()
+    return policy, config

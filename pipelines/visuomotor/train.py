@@ -1,0 +1,186 @@
+"""``gps train``: the visuomotor MDGPS pipeline of seed 002, top to bottom.
+
+1. Stage 1 trains one local linear-Gaussian controller per condition (object × placement)
+   without vision, with the trajectory-only algorithm, until every condition's samples reach
+   the target success rate or the iteration budget ends (seed: 15 iterations).
+2. Stage 2 runs MDGPS: the same controllers, now KL-constrained to the linearised CNN
+   policy, which each S-step trains on camera images, robot state and grasp posture
+   (seed: 3 iterations). The CNN's conv layers start from the distance regressor.
+3. The final CNN policy is evaluated on the training conditions.
+
+A run directory holds ``config.yaml`` (resolved), ``metrics.jsonl`` (one line per iteration),
+``checkpoint.pt`` (after every iteration, atomic), ``policy.pt``, ``evaluation.json`` and
+``learning_curve.png``. ``--resume`` continues from the checkpoint and ends with the same
+policy as an uninterrupted run with the same seed.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+import yaml
+from torch import nn
+from tqdm import tqdm
+
+from envs.agent import GraspAgent
+from envs.world import GraspWorld
+from gps.algorithms import make_algorithm
+from gps.controllers.initializers import init_lqr
+from gps.cost import ActionCost, EndEffectorCost, GraspCost, SumCost
+from gps.policy_opt import TorchPolicyOpt, TorchPolicyOptConfig
+from gps.utils.config import to_dict
+from gps.utils.io import atomic_write_text
+from models.cnn_policy import CNNPolicy
+from pipelines.visuomotor.checkpoint import load_checkpoint, save_checkpoint
+from pipelines.visuomotor.config import RunConfig
+from pipelines.visuomotor.evaluate import evaluate_policy
+from pipelines.visuomotor.plots import plot_learning_curve
+from pipelines.visuomotor.policy import FlatCNN, save_policy
+
+__all__ = ["build_cost", "train"]
+
+
+def build_cost(config: RunConfig) -> SumCost:
+    """Seed 002 eq. (1)-(2) from the run's cost settings."""
+    c = config.cost
+    return SumCost([EndEffectorCost(c.eef), ActionCost(c.action), GraspCost(c.grasp)])
+
+
+class _ProgressAgent:
+    """Wraps an agent to advance a progress bar after every rollout."""
+
+    def __init__(self, agent: GraspAgent, bar: tqdm):
+        self.agent, self.bar = agent, bar
+        self.dX, self.dU, self.dO = agent.dX, agent.dU, agent.dO
+        self.T, self.conditions = agent.T, agent.conditions
+
+    def sample(self, policy, condition, rng, noisy=True):  # type: ignore[no-untyped-def]
+        sample = self.agent.sample(policy, condition, rng, noisy)
+        self.bar.update(1)
+        return sample
+
+
+def _network_factory(config: RunConfig):  # type: ignore[no-untyped-def]
+    def factory(dO: int, dU: int) -> nn.Module:
+        cnn = CNNPolicy(config.policy.network)
+        if config.policy.pretrained_conv:
+            from gps_cli.distance_data import DistanceDataConfig
+            from gps_cli.pretrain import load_or_train_regressor
+
+            data = DistanceDataConfig(images=config.policy.pretrain_images,
+                                      image_size=config.world.camera.width, seed=config.seed)
+            cnn.load_conv_from(load_or_train_regressor(data, config.policy.pretrain_epochs,
+                                                       seed=config.seed))
+        return FlatCNN(cnn)
+    return factory
+
+
+def train(config: RunConfig, out: Path, resume: bool = False, progress: bool = True) -> Path:
+    """Run the whole pipeline into the run directory ``out``; returns the policy's path.
+
+    Raises:
+        FileExistsError: ``out`` already holds a run and ``resume`` is False.
+        ValueError: ``resume`` with a checkpoint of a different config.
+    """
+    out.mkdir(parents=True, exist_ok=True)
+    config_text = yaml.safe_dump(to_dict(config), sort_keys=False)
+    checkpoint_path = out / "checkpoint.pt"
+    if (out / "config.yaml").exists() and not resume:
+        raise FileExistsError(f"{out} already holds a run; pass --resume or another --out")
+    if resume and (out / "config.yaml").exists() and (out / "config.yaml").read_text() != \
+            config_text:
+        raise ValueError(f"--resume: the config differs from {out / 'config.yaml'}")
+    atomic_write_text(out / "config.yaml", config_text)
+    torch.manual_seed(config.seed)
+
+    world = GraspWorld(config.world, config.conditions())
+    cost = build_cost(config)
+    M = len(world.conditions)
+    T, dU = config.world.episode_steps, GraspWorld.dU
+    state_agent, image_agent = GraspAgent(world, images=False), GraspAgent(world, images=True)
+    initial = [init_lqr(world.reset(m), T, dU, config.init) for m in range(M)]
+
+    n_image = config.policy.network.image_numbers
+    if config.policy.network.image_size != config.world.camera.width or \
+            config.world.camera.width != config.world.camera.height:
+        raise ValueError("policy.network.image_size must equal the (square) camera resolution")
+    opt_config = TorchPolicyOptConfig(iterations=config.policy.iterations,
+                                      batch_size=config.policy.batch_size,
+                                      learning_rate=config.policy.learning_rate,
+                                      excluded_obs_indices=tuple(range(n_image)),
+                                      seed=config.seed, progress=progress)
+    policy_opt = TorchPolicyOpt(opt_config, image_agent.dO, dU, _network_factory(config))
+
+    stages = [("stage1", config.stage1, state_agent), ("stage2", config.stage2, image_agent)]
+    records: list[dict[str, Any]] = []
+    start = {"stage": 0, "iteration": 0}
+    controllers = initial
+    priors = None
+    algorithm = None
+    state = load_checkpoint(checkpoint_path) if resume and checkpoint_path.exists() else None
+    if state is not None:
+        start = {"stage": state["stage"], "iteration": state["iteration"]}
+        records = state["records"]
+
+    for s, (name, stage, agent) in enumerate(stages):
+        if s < start["stage"]:
+            continue
+        bar = tqdm(total=stage.iterations * stage.samples_per_iteration, desc=f"{name} rollouts",
+                   unit="rollout", disable=not progress)
+        wrapped = _ProgressAgent(agent, bar)
+        alg_config = stage.algorithm_config(M, config.dynamics, config.seed + s,
+                                            config.policy.policy_prior)
+        extra = (policy_opt,) if stage.algorithm == "mdgps" else ()
+        algorithm = make_algorithm(stage.algorithm, wrapped, cost, alg_config, controllers,
+                                   *extra)
+        if priors is not None:
+            algorithm.dynamics_priors = priors
+        first = 0
+        if state is not None and s == start["stage"]:
+            algorithm.load_state_dict(state["algorithm"])
+            first = start["iteration"]
+            state = None
+        bar.update(first * stage.samples_per_iteration)
+        for it in range(first, stage.iterations):
+            if _reached(records, name, stage.target_success):
+                break
+            tic, render_before = time.perf_counter(), agent.render_seconds
+            info = algorithm.iteration()
+            timings = dict(algorithm.last_timings)
+            timings["rendering"] = agent.render_seconds - render_before
+            timings["sampling"] -= timings["rendering"]
+            record = {"stage": name, "iteration": it, "wall_s": time.perf_counter() - tic,
+                      "cost": info.sample_cost.tolist(), "success": info.success_rate.tolist(),
+                      "step_mult": info.step_mult.tolist(), "kl": info.kl.tolist(),
+                      "eta": info.eta.tolist(), **{f"{k}_s": v for k, v in timings.items()}}
+            records.append(record)
+            with (out / "metrics.jsonl").open("a") as f:
+                f.write(json.dumps(record) + "\n")
+            # the stage's algorithm state after iteration ``it``: a resumed run rebuilds this
+            # stage's algorithm, loads it and goes on with iteration ``it + 1``
+            save_checkpoint(checkpoint_path, {"stage": s, "iteration": it + 1,
+                                              "records": records,
+                                              "algorithm": algorithm.state_dict()})
+            bar.set_postfix(success=f"{np.mean(info.success_rate):.2f}")
+        bar.close()
+        controllers = algorithm.controllers
+        priors = algorithm.dynamics_priors
+
+    policy_path = save_policy(out / "policy.pt", policy_opt, config)
+    results = evaluate_policy(policy_opt.policy, image_agent, config.evaluation,
+                              seed=config.seed, progress=progress)
+    atomic_write_text(out / "evaluation.json", json.dumps(results, indent=2))
+    plot_learning_curve(records, out / "learning_curve.png")
+    world.close()
+    return policy_path
+
+
+def _reached(records: list[dict[str, Any]], stage: str, target: float | None) -> bool:
+    """True if the stage's last iteration met ``target`` on every condition."""
+    mine = [r for r in records if r["stage"] == stage]
+    return target is not None and bool(mine) and min(mine[-1]["success"]) >= target
