@@ -35,7 +35,11 @@ class MDGPS(GPSAlgorithm):
         """As :class:`GPSAlgorithm`, plus the global policy's optimiser (S-step)."""
         super().__init__(agent, cost, config, initial_controllers)
         self.policy_opt = policy_opt
-        self.policy_prior = GMMPrior(config.policy_prior) if config.policy_prior else None
+        # one prior per condition, as the GPS code base: a shared buffer of the last
+        # max_samples samples would never hold the early conditions' samples
+        prior = config.policy_prior
+        self.policy_priors = [GMMPrior(prior) if prior else None
+                              for _ in range(agent.conditions)]
 
     def _sampling_policy(self, m: int) -> Policy:
         if self.config.sample_on_policy and self.iteration_count > 0:
@@ -46,25 +50,27 @@ class MDGPS(GPSAlgorithm):
         if self.iteration_count == 0:
             with self._timed("policy_training"):
                 self._after_c_step(samples)
-        fits = [self.policy_opt.policy.prob(s.obs) for s in samples]
-        if self.policy_prior is not None:
-            self.policy_prior.update(np.concatenate(
-                [policy_points(s.X, mu) for s, (mu, _) in zip(samples, fits, strict=True)]))
-        return [linearize_policy(s.X, mu, sigma.mean(axis=0), self.policy_prior)
-                for s, (mu, sigma) in zip(samples, fits, strict=True)]
+        references = []
+        for s, prior in zip(samples, self.policy_priors, strict=True):
+            mu, sigma = self.policy_opt.policy.prob(s.obs)
+            if prior is not None:
+                prior.update(policy_points(s.X, mu))
+            references.append(linearize_policy(s.X, mu, sigma.mean(axis=0), prior))
+        return references
 
     def state_dict(self) -> dict[str, Any]:
-        """The base state plus the global policy's optimiser and the policy prior."""
+        """The base state plus the global policy's optimiser and the policy priors."""
         return {**super().state_dict(), "policy_opt": self.policy_opt.state_dict(),
-                "policy_prior": (self.policy_prior.state_dict()
-                                 if self.policy_prior is not None else None)}
+                "policy_priors": [p.state_dict() if p is not None else None
+                                  for p in self.policy_priors]}
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
         """Restore what :meth:`state_dict` saved."""
         super().load_state_dict(state)
         self.policy_opt.load_state_dict(state["policy_opt"])
-        if self.policy_prior is not None:
-            self.policy_prior.load_state_dict(state["policy_prior"])
+        for prior, prior_state in zip(self.policy_priors, state["policy_priors"], strict=True):
+            if prior is not None:
+                prior.load_state_dict(prior_state)
 
     def _after_c_step(self, samples: Sequence[SampleList]) -> None:
         """S-step: train the global policy toward every local controller on its samples."""
