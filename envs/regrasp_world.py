@@ -251,12 +251,16 @@ class RegraspWorld:
             self._drive(a + w * (b - a), dw * (b - a))
             step()
 
-    def run(self, offset: np.ndarray, shake: bool = True) -> GraspRecord:
+    def run(self, offset: np.ndarray,
+            shake: bool | Callable[[GraspRecord], bool] = True) -> GraspRecord:
         """Run one episode from the saved start state with the grasp ``offset`` (6,).
 
         Args:
             offset: Grasp offset from the nominal grasp (x, y, z, roll, pitch, yaw).
-            shake: Run the shaking; without it ``success`` equals ``lifted``.
+            shake: Run the shaking; without it ``success`` equals ``lifted``. A callable is
+                asked after the window, with the record so far (``success = lifted``), whether
+                to shake: a learner that only needs the outcome of grasps its predictor
+                calls stable then skips the shaking (~60 % of an episode) of the others.
 
         Returns:
             The recorded window and the outcome.
@@ -295,11 +299,13 @@ class RegraspWorld:
             self._drive(q_lift, np.zeros(7))
             step()
         lifted = self.held()
-        if shake and lifted:
-            self._shake(pos + [0, 0, cfg.lift_height], rot, q_lift)
-        success = self.held() if shake else lifted
-        tactile, fingers, wrench, orientation = self._frames(steps)
-        return GraspRecord(tactile, fingers, wrench, orientation, lifted, success)
+        window = GraspRecord(*self._frames(steps), lifted, lifted)
+        if callable(shake):
+            shake = shake(window)
+        if not (shake and lifted):
+            return window
+        self._shake(pos + [0, 0, cfg.lift_height], rot, q_lift)
+        return window._replace(success=self.held())
 
     def _shake(self, pos: np.ndarray, rot: np.ndarray, q_lift: np.ndarray) -> None:
         """Strokes of ±``shake_offset`` and ±``shake_angle`` along and about each axis."""

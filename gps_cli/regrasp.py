@@ -3,17 +3,20 @@
 Subcommands:
     collect    random grasps of one object into a chunked, resumable data set folder
     predictor  5-fold CV accuracy of the ST-HMP + linear SVM predictor per modality
+    train      an object's grasp model and REPS regrasp policy, with its learning curve
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 from pathlib import Path
 
 from gps.utils.config import load_yaml
 from regrasp.config import RegraspConfig
 from regrasp.data import collect, load_dataset
 from regrasp.predictor import FeatureExtractor, cross_validate, modality_features
+from regrasp.train import plot_curve, save_trained, train_object
 
 __all__ = ["add_arguments", "run"]
 
@@ -40,11 +43,30 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                     help="numbers of grasps to evaluate (capped at what was collected)")
     pr.add_argument("--save", type=Path, default=None,
                     help="write the dictionary and z-scoring (.npz) learned on all grasps")
+    t = sub.add_parser("train", help="an object's regrasp policy with REPS (seed 001 §V-B)")
+    t.add_argument("--object", required=True, choices=("cylinder", "box", "ball", "novel"))
+    t.add_argument("--data", type=Path, default=None, help="data set (default runs/regrasp/OBJECT)")
+    t.add_argument("--grasps", type=int, default=300, help="grasps to collect if it is empty")
+    t.add_argument("--updates", type=int, default=None, help="REPS updates (default: config)")
+    t.add_argument("--workers", type=int, default=1, help="simulator processes")
+    t.add_argument("--out", type=Path, default=Path("runs/regrasp/policies"))
 
 
 def run(args: argparse.Namespace) -> int:
     """Run the chosen subcommand; returns the exit status."""
     config = load_yaml(RegraspConfig, args.config)
+    if args.action == "train":
+        if args.updates is not None:
+            config = dataclasses.replace(config, reps=dataclasses.replace(config.reps,
+                                                                          updates=args.updates))
+        trained = train_object(args.object, config, args.data or Path("runs/regrasp") /
+                               args.object, grasps=args.grasps, workers=args.workers)
+        save_trained(trained, args.out / f"{args.object}.pt", config)
+        plot_curve(trained.curve, args.object, args.out / f"{args.object}-curve.png",
+                   config.reps.samples_per_update)
+        print(f"{args.object}: rewards {[round(r, 3) for r in trained.curve]}, "
+              f"{trained.seconds:.0f} s -> {args.out / (args.object + '.pt')}")
+        return 0
     if args.action == "collect":
         out = args.out or Path("runs/regrasp") / args.object
         collect(config.episode_for(args.object), args.grasps, out, seed=args.seed,

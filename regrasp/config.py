@@ -8,7 +8,7 @@ from dataclasses import dataclass, field
 from envs.regrasp_world import EpisodeConfig
 from regrasp.sthmp import STHMPConfig
 
-__all__ = ["ObjectSettings", "REPSRunConfig", "RegraspConfig"]
+__all__ = ["DistillConfig", "ObjectSettings", "REPSRunConfig", "RegraspConfig"]
 
 
 @dataclass(frozen=True)
@@ -44,6 +44,32 @@ class REPSRunConfig:
 
 
 @dataclass(frozen=True)
+class DistillConfig:
+    """The combined policy: a 20-20-6 tanh network distilled from the linear ones (seed 000)."""
+
+    components: int = 20
+    """PCA components of the network's input (and fitted for every grasp model)."""
+    hidden: int = 20
+    """Tanh hidden units (20 → 546 weights with 20 inputs and 6 outputs)."""
+    validation_fraction: float = 0.2
+    """Share of the transfer set held out for early stopping."""
+    test_fraction: float = 0.2
+    """Share held out to report the fit (never seen by either fitter)."""
+    iterations: int = 20000
+    """Most Adam steps (TorchPolicyOpt)."""
+    learning_rate: float = 3e-3
+    """Adam learning rate."""
+    patience: int = 2000
+    """Adam steps without a better validation loss before stopping."""
+    lm_max_nfev: int = 2000
+    """Most residual evaluations of Levenberg–Marquardt."""
+    fitter: str = "adam"
+    """The fitter whose network becomes the combined policy: ``adam`` or ``lm``."""
+    training_objects: tuple[str, ...] = ("cylinder", "box", "ball")
+    """Objects whose policies are distilled (the novel object stays unseen)."""
+
+
+@dataclass(frozen=True)
 class RegraspConfig:
     """The whole regrasping run."""
 
@@ -55,6 +81,8 @@ class RegraspConfig:
     """ST-HMP sizes."""
     reps: REPSRunConfig = field(default_factory=REPSRunConfig)
     """Policy search."""
+    distill: DistillConfig = field(default_factory=DistillConfig)
+    """Distillation into the combined policy."""
     seed: int = 0
     """Seed of dictionary learning, CV splits and policy sampling."""
 

@@ -66,44 +66,56 @@ class LinearRegraspPolicy:
         return theta.reshape(6, -1) @ phi
 
 
-def learn_policy(grasp: Callable[[np.ndarray], GraspOutcome],
-                 random_grasp: Callable[[], np.ndarray], config: REPSRunConfig,
-                 rng: np.random.Generator) -> tuple[LinearRegraspPolicy, list[float]]:
+def learn_policy(grasp: Callable[[np.ndarray, bool], list[GraspOutcome]],
+                 random_grasps: Callable[[int], np.ndarray], config: REPSRunConfig,
+                 rng: np.random.Generator,
+                 progress: Callable[[int, float], None] | None = None,
+                 ) -> tuple[LinearRegraspPolicy, list[float]]:
     """Learn one object's regrasp policy (seed 001 §V-B-1 procedure).
 
     A random grasp predicted to fail is followed by up to ``max_regrasps`` regrasps, each with
-    a fresh θ from the policy, the adjustment adding to the previous grasp; regrasping stops
-    at a reward of 1. Every ``samples_per_update`` regrasps the policy takes a REPS step.
+    a fresh θ from the policy, the adjustment (from the previous grasp's features) adding to
+    the previous grasp; regrasping stops at a reward of 1. Every ``samples_per_update``
+    regrasps the policy takes a REPS step. Grasps are batched (the chains advance one regrasp
+    at a time together), so ``grasp`` can run them in parallel.
 
     Args:
-        grasp: Runs a grasp at an offset (6,) and reports its outcome.
-        random_grasp: Draws a random initial grasp offset (6,).
+        grasp: Runs grasps at offsets (n, 6) and reports their outcomes, in order; its flag
+            says the grasps are regrasps (for initial grasps only the verdict is used).
+        random_grasps: Draws ``n`` random initial grasp offsets (n, 6).
         config: REPS settings.
         rng: Policy-sampling generator.
+        progress: Called after each update with its index and mean reward.
 
     Returns:
         The final policy and the mean reward of each batch (the learning curve).
     """
     policy = LinearRegraspPolicy.initial(config.components, config.init_std)
     ridge = config.min_std**2 * np.diag(policy.cov)
+    N = config.samples_per_update
     curve = []
-    for _ in range(config.updates):
-        thetas, rewards = [], []
-        while len(rewards) < config.samples_per_update:
-            offset = random_grasp()
-            outcome = grasp(offset)
-            if outcome.predicted_success:
-                continue
+    for update in range(config.updates):
+        thetas: list[np.ndarray] = []
+        rewards: list[float] = []
+        while len(rewards) < N:
+            offsets = random_grasps(max(N - len(rewards), 4))
+            chains = [(o, out) for o, out in zip(offsets, grasp(offsets, False), strict=True)
+                      if not out.predicted_success]
             for _ in range(config.max_regrasps):
-                theta = policy.sample(rng)
-                offset = offset + policy.adjustment(theta, outcome.phi)
-                outcome_new = grasp(offset)
-                thetas.append(theta)
-                rewards.append(regrasp_reward(outcome_new))
-                if rewards[-1] == 1.0 or len(rewards) == config.samples_per_update:
+                chains = chains[:N - len(rewards)]
+                if not chains:
                     break
-                outcome = outcome_new
+                batch = [policy.sample(rng) for _ in chains]
+                moved = np.array([o + policy.adjustment(theta, out.phi)
+                                  for (o, out), theta in zip(chains, batch, strict=True)])
+                results = grasp(moved, True)
+                thetas += batch
+                rewards += [regrasp_reward(r) for r in results]
+                chains = [(o, r) for o, r in zip(moved, results, strict=True)
+                          if regrasp_reward(r) < 1.0]
         R = np.array(rewards)
         curve.append(float(R.mean()))
         policy.mean, policy.cov, _ = reps_update(np.array(thetas), R, config.epsilon, ridge)
+        if progress is not None:
+            progress(update, curve[-1])
     return policy, curve

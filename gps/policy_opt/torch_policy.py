@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 from collections.abc import Callable, Sequence
 from typing import Any
@@ -53,8 +54,19 @@ class TorchPolicyOptConfig:
     """Seed of the network initialisation and the batch order."""
     progress: bool = False
     """Show a progress bar over the Adam steps of each update."""
+    validation_fraction: float = 0.0
+    """Share of the samples held out for early stopping (0: off, every sample trains)."""
+    patience: int = 0
+    """With a validation split: Adam steps without a lower validation loss before stopping
+    (0: never stop early, only keep the best weights)."""
+    validation_interval: int = 50
+    """Adam steps between validation losses."""
 
     def __post_init__(self) -> None:
+        if not 0.0 <= self.validation_fraction < 1.0 or self.patience < 0 \
+                or self.validation_interval < 1:
+            raise ValueError("TorchPolicyOptConfig needs 0 <= validation_fraction < 1, "
+                             "patience >= 0 and validation_interval >= 1")
         if self.iterations < 1 or self.batch_size < 1:
             raise ValueError(f"TorchPolicyOptConfig.iterations and batch_size must be >= 1, "
                              f"got {self.iterations}, {self.batch_size}")
@@ -131,6 +143,10 @@ class TorchPolicyOpt:
         self._normalised = False
         self.last_loss = float("nan")
         """Mean loss over the last 100 Adam steps of the latest ``update``."""
+        self.validation_losses: list[float] = []
+        """Validation losses of the latest ``update`` (empty without a validation split)."""
+        self.steps_taken = 0
+        """Adam steps of the latest ``update`` (fewer than ``iterations`` if it stopped)."""
 
     @property
     def policy(self) -> TorchPolicy:
@@ -144,6 +160,11 @@ class TorchPolicyOpt:
         The observation normalisation is computed on the first call and then frozen; weights
         are rescaled to mean one; the policy covariance becomes the inverse of the
         weighted mean precision. See :meth:`gps.policy_opt.PolicyOpt.update` for shapes.
+
+        With ``validation_fraction > 0`` a random share of the N·T samples is held out: the
+        validation loss is computed every ``validation_interval`` steps, the weights with the
+        lowest one are restored at the end, and training stops after ``patience`` steps
+        without improvement (early stopping, seed 000 §2.3).
         """
         policy = self._policy
         N, T, dO = obs.shape
@@ -167,19 +188,38 @@ class TorchPolicyOpt:
                                  dtype=torch.float32)
         targets = torch.as_tensor(target_mu.reshape(N * T, dU), dtype=torch.float32)
         weighted_prec = torch.as_tensor(wt[:, None, None] * prec, dtype=torch.float32)
-        batch = min(self.config.batch_size, N * T)
+        train = torch.arange(N * T)
+        stopper = None
+        if self.config.validation_fraction > 0:
+            order = torch.randperm(N * T, generator=self._generator)
+            n_val = max(1, round(self.config.validation_fraction * N * T))
+            if n_val >= N * T:
+                raise ValueError("validation_fraction leaves no training sample")
+            stopper = _EarlyStopping(policy.network, inputs[order[:n_val]],
+                                     targets[order[:n_val]], weighted_prec[order[:n_val]])
+            train = order[n_val:]
+        batch = min(self.config.batch_size, train.numel())
         losses = []
         policy.network.train()
         steps = tqdm(range(self.config.iterations), desc="S-step", unit="step", leave=False,
                      disable=not self.config.progress)
-        for _ in steps:
-            idx = torch.randint(N * T, (batch,), generator=self._generator)
+        self.steps_taken = 0
+        for step in steps:
+            idx = train[torch.randint(train.numel(), (batch,), generator=self._generator)]
             diff = policy.network(inputs[idx]) - targets[idx]
             loss = torch.einsum("bi,bij,bj->", diff, weighted_prec[idx], diff) / (2 * batch)
             self._optimizer.zero_grad()
             loss.backward()
             self._optimizer.step()
             losses.append(loss.item())
+            self.steps_taken = step + 1
+            if stopper is not None and self.steps_taken % self.config.validation_interval == 0 \
+                    and stopper.check(self.steps_taken, self.config.patience):
+                break
+        if stopper is not None:
+            stopper.check(self.steps_taken, 0)
+            stopper.restore()
+            self.validation_losses = stopper.losses
         policy.network.eval()
         self.last_loss = float(np.mean(losses[-100:]))
 
@@ -204,3 +244,34 @@ class TorchPolicyOpt:
         mean[excluded], std[excluded] = 0.0, 1.0
         self._policy.obs_mean, self._policy.obs_std = mean, std
         self._normalised = True
+
+
+class _EarlyStopping:
+    """Validation loss of held-out samples, and the best weights seen so far."""
+
+    def __init__(self, network: nn.Module, inputs: torch.Tensor, targets: torch.Tensor,
+                 weighted_prec: torch.Tensor):
+        self.network, self.inputs, self.targets, self.prec = network, inputs, targets, weighted_prec
+        self.losses: list[float] = []
+        self.best = float("inf")
+        self.best_step = 0
+        self.best_state = copy.deepcopy(network.state_dict())
+
+    def check(self, step: int, patience: int) -> bool:
+        """Record the validation loss at ``step``.
+
+        Returns:
+            True when ``patience`` steps passed without improvement (``patience`` 0: never).
+        """
+        with torch.no_grad():
+            diff = self.network(self.inputs) - self.targets
+            loss = float(torch.einsum("bi,bij,bj->", diff, self.prec, diff)) / (2 * len(diff))
+        self.losses.append(loss)
+        if loss < self.best:
+            self.best, self.best_step = loss, step
+            self.best_state = copy.deepcopy(self.network.state_dict())
+        return patience > 0 and step - self.best_step >= patience
+
+    def restore(self) -> None:
+        """Load the best weights into the network."""
+        self.network.load_state_dict(self.best_state)

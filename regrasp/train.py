@@ -1,0 +1,120 @@
+"""``gps regrasp train``: one object's grasp model and its REPS regrasp policy (seed 001 §V-B).
+
+The object's data set (collected first when missing) gives the grasp model
+(:class:`~regrasp.model.GraspModel`: dictionary, stability SVM, PCA); REPS then learns the
+linear policy on the simulator, each grasp run by a :class:`~regrasp.runner.GraspRunner`.
+The result file holds plain tensors and numbers (``torch.load(weights_only=True)``).
+"""
+
+from __future__ import annotations
+
+import io
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from gps.utils.config import to_dict
+from gps.utils.io import atomic_write_bytes
+from regrasp.config import RegraspConfig
+from regrasp.data import collect, load_dataset
+from regrasp.model import GraspModel
+from regrasp.policy import GraspOutcome, LinearRegraspPolicy, learn_policy
+from regrasp.runner import GraspRunner
+
+__all__ = ["TrainedObject", "load_trained", "plot_curve", "save_trained", "train_object"]
+
+
+@dataclass
+class TrainedObject:
+    """An object's grasp model, learned policy and learning curve."""
+
+    name: str
+    model: GraspModel
+    policy: LinearRegraspPolicy
+    curve: list[float]
+    seconds: float
+
+    def correction(self, phi: np.ndarray) -> np.ndarray:
+        """The mean policy's adjustments (N, 6) for PCA features (N, ≥ 5)."""
+        W = self.policy.mean.reshape(6, -1)
+        return phi[:, :W.shape[1]] @ W.T
+
+
+def train_object(name: str, config: RegraspConfig, data_dir: Path, grasps: int = 300,
+                 workers: int = 1, log: bool = True) -> TrainedObject:
+    """Fit ``name``'s grasp model on its data set and learn its regrasp policy with REPS.
+
+    Args:
+        name: Object name.
+        config: Run config (``reps`` for the search, ``distill.components`` PCA components).
+        data_dir: The object's data set folder; ``grasps`` are collected there if empty.
+        grasps: Size of a data set collected here.
+        workers: Simulator processes.
+        log: Print one line per REPS update.
+    """
+    start = time.perf_counter()
+    episode = config.episode_for(name)
+    if not any(Path(data_dir).glob("chunk-*.npz")):
+        collect(episode, grasps, data_dir, seed=config.seed, workers=workers)
+    data = load_dataset(data_dir)
+    model = GraspModel.fit(data, config.features, config.distill.components, seed=config.seed)
+    k = config.reps.components
+    grasp_rng = np.random.default_rng([config.seed, 1])
+    noise = np.asarray(episode.noise_std)
+
+    with GraspRunner(episode, {name: model}, name, workers) as runner:
+        def grasp(offsets: np.ndarray, regrasp: bool) -> list[GraspOutcome]:
+            results = runner.run(offsets, "if_stable" if regrasp else "never")
+            return [GraspOutcome(r.phi[name][:k], r.stable[name], r.held) for r in results]
+
+        def progress(update: int, reward: float) -> None:
+            if log:
+                print(f"{name}: update {update + 1}/{config.reps.updates} mean reward "
+                      f"{reward:.3f} ({time.perf_counter() - start:.0f} s)", flush=True)
+
+        policy, curve = learn_policy(grasp, lambda n: grasp_rng.normal(0.0, noise, (n, 6)),
+                                     config.reps, np.random.default_rng([config.seed, 2]),
+                                     progress)
+    return TrainedObject(name, model, policy, curve, time.perf_counter() - start)
+
+
+def save_trained(trained: TrainedObject, path: Path, config: RegraspConfig) -> None:
+    """Write a trained object atomically (plain tensors, ``weights_only`` loadable)."""
+    state = {"name": trained.name, "model": trained.model.state_dict(),
+             "mean": torch.from_numpy(trained.policy.mean),
+             "cov": torch.from_numpy(trained.policy.cov), "curve": list(trained.curve),
+             "seconds": trained.seconds, "reps": to_dict(config.reps)}
+    buf = io.BytesIO()
+    torch.save(state, buf)
+    atomic_write_bytes(path, buf.getvalue())
+
+
+def load_trained(path: Path, config: RegraspConfig) -> TrainedObject:
+    """Read what :func:`save_trained` wrote."""
+    state: dict[str, Any] = torch.load(path, weights_only=True)
+    policy = LinearRegraspPolicy(state["mean"].numpy(), state["cov"].numpy())
+    return TrainedObject(state["name"], GraspModel.from_state_dict(state["model"],
+                                                                   config.features),
+                         policy, list(state["curve"]), float(state["seconds"]))
+
+
+def plot_curve(curve: list[float], name: str, path: Path, samples: int) -> None:
+    """Learning-curve PNG: mean reward per update (seed 000 Fig. 2)."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(4.5, 3.2))
+    ax.plot(np.arange(1, len(curve) + 1), curve, "o-")
+    ax.set(xlabel="policy update", ylabel=f"mean reward ({samples} regrasps)",
+           title=f"REPS regrasp policy: {name}", ylim=(0, 1))
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=100)
+    plt.close(fig)
+    atomic_write_bytes(path, buf.getvalue())
