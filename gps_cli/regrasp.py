@@ -4,6 +4,8 @@ Subcommands:
     collect    random grasps of one object into a chunked, resumable data set folder
     predictor  5-fold CV accuracy of the ST-HMP + linear SVM predictor per modality
     train      an object's grasp model and REPS regrasp policy, with its learning curve
+    distill    the combined network from the trained policies (Adam via TorchPolicyOpt, LM)
+    eval       seed 000 Table 1: success after 0-3 regrasps and after 1 combined regrasp
 """
 
 from __future__ import annotations
@@ -13,14 +15,18 @@ import dataclasses
 from pathlib import Path
 
 from gps.utils.config import load_yaml
+from gps.utils.io import atomic_write_text
+from regrasp.combined import distill, load_combined, save_combined
 from regrasp.config import RegraspConfig
 from regrasp.data import collect, load_dataset
+from regrasp.evaluate import evaluate_object, markdown_table, read_rows, write_row
 from regrasp.predictor import FeatureExtractor, cross_validate, modality_features
-from regrasp.train import plot_curve, save_trained, train_object
+from regrasp.train import load_trained, plot_curve, save_trained, train_object
 
 __all__ = ["add_arguments", "run"]
 
 _DEFAULT_CONFIG = Path(__file__).resolve().parent.parent / "configs" / "regrasp.yaml"
+_POLICIES = Path("runs/regrasp/policies")
 _ROWS = (("tactile", "Tactile (ST-HMP)"), ("fingers", "Finger angles"),
          ("wrench", "Force-torque"), ("orientation", "Hand orientation"),
          ("all", "All features"))
@@ -49,7 +55,17 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     t.add_argument("--grasps", type=int, default=300, help="grasps to collect if it is empty")
     t.add_argument("--updates", type=int, default=None, help="REPS updates (default: config)")
     t.add_argument("--workers", type=int, default=1, help="simulator processes")
-    t.add_argument("--out", type=Path, default=Path("runs/regrasp/policies"))
+    t.add_argument("--out", type=Path, default=_POLICIES)
+    d = sub.add_parser("distill", help="the combined policy from the trained linear ones")
+    d.add_argument("--policies", type=Path, default=_POLICIES)
+    d.add_argument("--data-root", type=Path, default=Path("runs/regrasp"))
+    e = sub.add_parser("eval", help="seed 000 Table 1 (markdown + CSV)")
+    e.add_argument("--objects", nargs="+", default=["cylinder", "box", "ball", "novel"])
+    e.add_argument("--grasps", type=int, default=100, help="random grasps per object")
+    e.add_argument("--workers", type=int, default=1, help="simulator processes")
+    e.add_argument("--policies", type=Path, default=_POLICIES)
+    e.add_argument("--out", type=Path, default=Path("runs/regrasp/eval"),
+                   help="one CSV per object; the table covers every CSV there")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -66,6 +82,24 @@ def run(args: argparse.Namespace) -> int:
                    config.reps.samples_per_update)
         print(f"{args.object}: rewards {[round(r, 3) for r in trained.curve]}, "
               f"{trained.seconds:.0f} s -> {args.out / (args.object + '.pt')}")
+        return 0
+    if args.action == "distill":
+        trained = {n: load_trained(args.policies / f"{n}.pt", config)
+                   for n in config.distill.training_objects}
+        combined = distill(trained, args.data_root, config)
+        save_combined(combined, args.policies / "combined.pt")
+        print(" ".join(f"{k}={v:.4g}" for k, v in combined.report.items()))
+        return 0
+    if args.action == "eval":
+        combined = load_combined(args.policies / "combined.pt", config)
+        for name in args.objects:
+            path = args.policies / f"{name}.pt"
+            own = load_trained(path, config) if path.is_file() else None
+            row = evaluate_object(name, config, own, combined, args.grasps, args.workers)
+            write_row(row, name, args.out)
+        table = markdown_table(read_rows(args.out))
+        atomic_write_text(args.out / "table.md", table + "\n")
+        print(table)
         return 0
     if args.action == "collect":
         out = args.out or Path("runs/regrasp") / args.object

@@ -29,7 +29,7 @@ class REPSRunConfig:
 
     epsilon: float = 1.0
     """KL bound per update."""
-    updates: int = 5
+    updates: int = 4
     """Policy updates."""
     samples_per_update: int = 100
     """Regrasps per update."""
@@ -37,8 +37,10 @@ class REPSRunConfig:
     """Regrasps per failed grasp."""
     components: int = 5
     """PCA components of the ST-HMP features (the policy's inputs)."""
-    init_std: tuple[float, ...] = (0.01, 0.01, 0.005, 0.1, 0.1, 0.5)
-    """Initial std of each output's weights (x, y, z m; roll, pitch, yaw rad) per unit input."""
+    init_std: tuple[float, ...] = (0.003, 0.003, 0.002, 0.03, 0.03, 0.15)
+    """Initial std of each output's weights (x, y, z m; roll, pitch, yaw rad) per unit input
+    (whitened inputs: an adjustment's std is √components times this, ~0.7 cm and 0.34 rad
+    of yaw for 5; ten times the grasp noise made almost every first regrasp fail)."""
     min_std: float = 1e-3
     """Floor added to the covariance diagonal (relative to init_std²)."""
 
@@ -61,7 +63,7 @@ class DistillConfig:
     """Adam learning rate."""
     patience: int = 2000
     """Adam steps without a better validation loss before stopping."""
-    lm_max_nfev: int = 2000
+    lm_max_nfev: int = 200
     """Most residual evaluations of Levenberg–Marquardt."""
     fitter: str = "adam"
     """The fitter whose network becomes the combined policy: ``adam`` or ``lm``."""

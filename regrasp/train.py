@@ -8,7 +8,9 @@ The result file holds plain tensors and numbers (``torch.load(weights_only=True)
 
 from __future__ import annotations
 
+import hashlib
 import io
+import json
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -25,7 +27,8 @@ from regrasp.model import GraspModel
 from regrasp.policy import GraspOutcome, LinearRegraspPolicy, learn_policy
 from regrasp.runner import GraspRunner
 
-__all__ = ["TrainedObject", "load_trained", "plot_curve", "save_trained", "train_object"]
+__all__ = ["TrainedObject", "fitted_model", "load_trained", "plot_curve", "save_trained",
+           "train_object"]
 
 
 @dataclass
@@ -60,8 +63,7 @@ def train_object(name: str, config: RegraspConfig, data_dir: Path, grasps: int =
     episode = config.episode_for(name)
     if not any(Path(data_dir).glob("chunk-*.npz")):
         collect(episode, grasps, data_dir, seed=config.seed, workers=workers)
-    data = load_dataset(data_dir)
-    model = GraspModel.fit(data, config.features, config.distill.components, seed=config.seed)
+    model = fitted_model(data_dir, config)
     k = config.reps.components
     grasp_rng = np.random.default_rng([config.seed, 1])
     noise = np.asarray(episode.noise_std)
@@ -80,6 +82,25 @@ def train_object(name: str, config: RegraspConfig, data_dir: Path, grasps: int =
                                      config.reps, np.random.default_rng([config.seed, 2]),
                                      progress)
     return TrainedObject(name, model, policy, curve, time.perf_counter() - start)
+
+
+def fitted_model(data_dir: Path, config: RegraspConfig) -> GraspModel:
+    """The grasp model of a data set, fitted once and cached beside it.
+
+    The cache file ``model-<key>.pt`` is keyed by the feature config, the PCA size, the seed
+    and the number of grasps, so a grown data set or other settings refit.
+    """
+    data = load_dataset(data_dir)
+    key = hashlib.sha1(json.dumps([to_dict(config.features), config.distill.components,
+                                   config.seed, len(data.success)]).encode()).hexdigest()[:12]
+    path = Path(data_dir) / f"model-{key}.pt"
+    if path.is_file():
+        return GraspModel.from_state_dict(torch.load(path, weights_only=True), config.features)
+    model = GraspModel.fit(data, config.features, config.distill.components, seed=config.seed)
+    buf = io.BytesIO()
+    torch.save(model.state_dict(), buf)
+    atomic_write_bytes(path, buf.getvalue())
+    return model
 
 
 def save_trained(trained: TrainedObject, path: Path, config: RegraspConfig) -> None:

@@ -1,0 +1,140 @@
+"""Distillation of the linear regrasp policies into one network (seed 000 §2.3, §3.3).
+
+A transfer set pairs the general grasp model's 20 PCA features of each failed grasp with the
+correction its object's linear policy (mean weights) gives; a 20 → 20 tanh → 6 network (546
+weights) learns it either through the GPS core's :class:`~gps.policy_opt.TorchPolicyOpt`
+(identity precision, T = 1, Adam with early stopping on a validation split) or with the
+seed's Levenberg–Marquardt (``scipy.optimize.least_squares(method="lm")``, analytic Jacobian).
+Both give a :class:`TanhNet` (numpy weights, input normalisation folded into the first layer).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, NamedTuple
+
+import numpy as np
+import torch
+from scipy.optimize import least_squares
+
+from gps.policy_opt import TorchPolicyOpt, TorchPolicyOptConfig, mlp
+from regrasp.config import DistillConfig
+
+__all__ = ["Split", "TanhNet", "fit_adam", "fit_lm", "split_transfer_set"]
+
+
+@dataclass
+class TanhNet:
+    """``y = W2 tanh(W1 x + b1) + b2``: (n, dI) → (n, dU)."""
+
+    W1: np.ndarray
+    b1: np.ndarray
+    W2: np.ndarray
+    b2: np.ndarray
+
+    def __call__(self, X: np.ndarray) -> np.ndarray:
+        """Outputs (n, dU) for inputs (n, dI)."""
+        return np.tanh(X @ self.W1.T + self.b1) @ self.W2.T + self.b2
+
+    @property
+    def size(self) -> int:
+        """Number of weights (546 for 20-20-6)."""
+        return sum(a.size for a in (self.W1, self.b1, self.W2, self.b2))
+
+    def state_dict(self) -> dict[str, Any]:
+        """Plain tensors."""
+        return {k: torch.from_numpy(np.asarray(getattr(self, k), dtype=np.float64))
+                for k in ("W1", "b1", "W2", "b2")}
+
+    @classmethod
+    def from_state_dict(cls, state: dict[str, Any]) -> TanhNet:
+        """Rebuild what :meth:`state_dict` saved."""
+        return cls(*(state[k].numpy() for k in ("W1", "b1", "W2", "b2")))
+
+
+class Split(NamedTuple):
+    """Train / validation / test parts of a transfer set (inputs X, targets Y)."""
+
+    X_train: np.ndarray
+    Y_train: np.ndarray
+    X_val: np.ndarray
+    Y_val: np.ndarray
+    X_test: np.ndarray
+    Y_test: np.ndarray
+
+
+def split_transfer_set(X: np.ndarray, Y: np.ndarray, config: DistillConfig,
+                       seed: int = 0) -> Split:
+    """Random mutually exclusive train / validation / test parts (seed 000 §2.3)."""
+    order = np.random.default_rng(seed).permutation(len(X))
+    n_val = round(config.validation_fraction * len(X))
+    n_test = round(config.test_fraction * len(X))
+    val, test, train = order[:n_val], order[n_val:n_val + n_test], order[n_val + n_test:]
+    return Split(X[train], Y[train], X[val], Y[val], X[test], Y[test])
+
+
+def fit_adam(split: Split, config: DistillConfig, seed: int = 0) -> tuple[TanhNet, int]:
+    """Train through TorchPolicyOpt (identity precision, T = 1) with early stopping.
+
+    The validation part of ``split`` is handed to the optimiser as its held-out share.
+
+    Returns:
+        The network and the number of Adam steps taken.
+    """
+    X = np.concatenate([split.X_train, split.X_val])
+    Y = np.concatenate([split.Y_train, split.Y_val])
+    n, dU = Y.shape
+    opt_config = TorchPolicyOptConfig(
+        iterations=config.iterations, learning_rate=config.learning_rate, batch_size=64,
+        seed=seed, validation_fraction=len(split.X_val) / n, patience=config.patience)
+    opt = TorchPolicyOpt(opt_config, X.shape[1], dU,
+                         lambda i, o: mlp(i, o, hidden=(config.hidden,)))
+    opt.update(X[:, None], Y[:, None], np.broadcast_to(np.eye(dU), (n, 1, dU, dU)),
+               np.ones((n, 1)))
+    first, last = opt.policy.network[0], opt.policy.network[2]
+    W1 = first.weight.detach().double().numpy() / opt.policy.obs_std
+    b1 = first.bias.detach().double().numpy() - W1 @ opt.policy.obs_mean
+    net = TanhNet(W1, b1, last.weight.detach().double().numpy(),
+                  last.bias.detach().double().numpy())
+    return net, opt.steps_taken
+
+
+def _unpack(w: np.ndarray, dI: int, H: int, dU: int) -> TanhNet:
+    sizes = np.cumsum([H * dI, H, dU * H])
+    W1, b1, W2, b2 = np.split(w, sizes)
+    return TanhNet(W1.reshape(H, dI), b1, W2.reshape(dU, H), b2)
+
+
+def fit_lm(split: Split, config: DistillConfig, seed: int = 0) -> tuple[TanhNet, int]:
+    """Levenberg–Marquardt on the training part's squared error (the seed's fitter).
+
+    Returns:
+        The network and the number of residual evaluations.
+
+    Raises:
+        ValueError: Fewer residuals (samples × 6) than weights; MINPACK's LM needs m ≥ n.
+    """
+    X, Y = split.X_train, split.Y_train
+    (n, dI), dU, H = X.shape, Y.shape[1], config.hidden
+    n_weights = H * dI + H + dU * H + dU
+    if n * dU < n_weights:
+        raise ValueError(f"Levenberg-Marquardt needs >= {n_weights} residuals, got {n * dU}")
+    rng = np.random.default_rng(seed)
+    x0 = np.concatenate([rng.normal(0, 1 / np.sqrt(dI), H * dI), np.zeros(H),
+                         rng.normal(0, 1 / np.sqrt(H), dU * H), Y.mean(axis=0)])
+
+    def residuals(w: np.ndarray) -> np.ndarray:
+        return (_unpack(w, dI, H, dU)(X) - Y).ravel()
+
+    def jacobian(w: np.ndarray) -> np.ndarray:
+        net = _unpack(w, dI, H, dU)
+        h = np.tanh(X @ net.W1.T + net.b1)  # (n, H)
+        dh = (1 - h**2)[:, None, :] * net.W2[None]  # (n, dU, H): ∂y/∂(pre-activation)
+        J = np.concatenate([
+            (dh[..., None] * X[:, None, None, :]).reshape(n, dU, H * dI), dh,
+            (np.eye(dU)[None, :, :, None] * h[:, None, None, :]).reshape(n, dU, dU * H),
+            np.broadcast_to(np.eye(dU), (n, dU, dU))], axis=2)
+        return J.reshape(n * dU, -1)
+
+    res = least_squares(residuals, x0, jac=jacobian, method="lm", max_nfev=config.lm_max_nfev)
+    return _unpack(res.x, dI, H, dU), int(res.nfev)

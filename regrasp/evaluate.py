@@ -1,0 +1,110 @@
+"""Seed 000 Table 1: grasp success after 0–3 regrasps (individual) and 1 (combined).
+
+Random grasps of one object (always shaken, so every grasp's outcome is known). A grasp its
+predictor calls unstable is regrasped: the individual policy samples fresh weights for each
+of up to ``max_regrasps`` regrasps, stopping once its object's predictor calls the grasp
+stable; the deterministic combined policy regrasps once, judged by the general predictor.
+"Success after k regrasps" is the share of random grasps whose last grasp by then held.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+from pathlib import Path
+
+import numpy as np
+
+from gps.utils.io import atomic_write_text
+from regrasp.combined import CombinedPolicy
+from regrasp.config import RegraspConfig
+from regrasp.runner import GraspRunner
+from regrasp.train import TrainedObject
+
+__all__ = ["COLUMNS", "evaluate_object", "markdown_table", "read_rows", "write_row"]
+
+COLUMNS = ("object", "grasps", "after_0", "after_1", "after_2", "after_3", "combined_1",
+           "predictor_accuracy")
+
+
+def evaluate_object(name: str, config: RegraspConfig, trained: TrainedObject | None,
+                    combined: CombinedPolicy, grasps: int = 100, workers: int = 1,
+                    seed: int = 1) -> dict[str, float]:
+    """One Table 1 row; the ``after_k`` columns are NaN without an individual policy.
+
+    Args:
+        name: Object.
+        config: Run config (episode, ``reps.max_regrasps``).
+        trained: The object's own policy and grasp model, or None (the novel object).
+        combined: The combined policy and its general grasp model.
+        grasps: Random initial grasps.
+        workers: Simulator processes.
+        seed: Seed of the random grasps and of the policy samples.
+    """
+    episode = config.episode_for(name)
+    models = {"general": combined.model}
+    if trained is not None:
+        models["own"] = trained.model
+    rng = np.random.default_rng([seed, 3])
+    offsets = rng.normal(0.0, episode.noise_std, (grasps, 6))
+    row: dict[str, float] = {"grasps": grasps}
+    with GraspRunner(episode, models, "general", workers) as runner:
+        first = runner.run(offsets, "always")
+        held0 = np.array([r.held for r in first])
+        judge = "own" if trained is not None else "general"
+        verdict = np.array([r.stable[judge] for r in first])
+        row["after_0"] = held0.mean()
+        row["predictor_accuracy"] = float(np.mean(verdict == held0))
+        failed = [i for i, r in enumerate(first) if not r.stable["general"]]
+        moved = np.array([offsets[i] + combined.correction(first[i].phi["general"][None])[0]
+                          for i in failed]).reshape(-1, 6)
+        held = held0.copy()
+        held[failed] = [r.held for r in runner.run(moved, "always")]
+        row["combined_1"] = held.mean()
+        if trained is None:
+            row.update({f"after_{k}": float("nan") for k in (1, 2, 3)})
+            return row
+        held = held0.copy()
+        chains = {i: (offsets[i], first[i]) for i in np.flatnonzero(~verdict)}
+        k = config.reps.components
+        for r in range(1, config.reps.max_regrasps + 1):
+            ids = list(chains)
+            moved = np.array([chains[i][0] + trained.policy.adjustment(
+                trained.policy.sample(rng), chains[i][1].phi["own"][:k]) for i in ids])
+            results = runner.run(moved.reshape(-1, 6), "always")
+            for i, o, res in zip(ids, moved, results, strict=True):
+                held[i] = res.held
+                chains[i] = (o, res)
+                if res.stable["own"]:
+                    del chains[i]
+            row[f"after_{r}"] = held.mean()
+    return row
+
+
+def write_row(row: dict[str, float], name: str, folder: Path) -> Path:
+    """Write one object's row to ``folder/NAME.csv`` atomically."""
+    buf = io.StringIO()
+    writer = csv.DictWriter(buf, COLUMNS)
+    writer.writeheader()
+    writer.writerow({"object": name, **{k: row[k] for k in COLUMNS[1:]}})
+    return atomic_write_text(Path(folder) / f"{name}.csv", buf.getvalue())
+
+
+def read_rows(folder: Path) -> list[dict[str, str]]:
+    """Every object's row in ``folder`` (cylinder, box, ball, novel first)."""
+    order = {"cylinder": 0, "box": 1, "ball": 2, "novel": 3}
+    rows = [next(csv.DictReader(f.open())) for f in Path(folder).glob("*.csv")]
+    return sorted(rows, key=lambda r: (order.get(r["object"], 9), r["object"]))
+
+
+def markdown_table(rows: list[dict[str, str]]) -> str:
+    """Seed 000 Table 1 in markdown, success rates in percent."""
+    def pct(v: str) -> str:
+        return "–" if v == "nan" else f"{100 * float(v):.1f}"
+
+    lines = ["| Object | grasps | 0 regrasps | 1 | 2 | 3 | combined, 1 regrasp | predictor acc. |",
+             "|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        lines.append(f"| {r['object']} | {r['grasps']} | " + " | ".join(
+            pct(r[c]) for c in COLUMNS[2:]) + " |")
+    return "\n".join(lines)

@@ -1,0 +1,41 @@
+"""Both distillation fitters reproduce a known linear teacher (seed 000 §2.3)."""
+
+import numpy as np
+import pytest
+
+from regrasp.config import DistillConfig
+from regrasp.distill import TanhNet, fit_adam, fit_lm, split_transfer_set
+
+
+def _teacher(n=400, seed=0):
+    rng = np.random.default_rng(seed)
+    X = rng.standard_normal((n, 20))
+    A = rng.standard_normal((6, 20)) * 0.02  # corrections of centimetres / tenths of a radian
+    return X, X @ A.T
+
+
+@pytest.mark.parametrize("fitter", [fit_adam, fit_lm])
+def test_fitter_reproduces_a_linear_teacher(fitter):
+    X, Y = _teacher()
+    cfg = DistillConfig(iterations=2500, patience=1000, lm_max_nfev=40)
+    split = split_transfer_set(X, Y, cfg)
+    net, steps = fitter(split, cfg)
+    assert net.size == 546 and steps > 0
+    err = np.mean((net(split.X_test) - split.Y_test) ** 2)
+    assert err < 0.05 * np.mean(split.Y_test**2)  # R² > 0.95 on unseen samples
+
+
+def test_lm_needs_as_many_residuals_as_weights():
+    X, Y = _teacher(n=150)
+    split = split_transfer_set(X, Y, DistillConfig())
+    with pytest.raises(ValueError, match="546"):
+        fit_lm(split, DistillConfig())
+
+
+def test_state_round_trip():
+    X, Y = _teacher(n=200)
+    net, _ = fit_lm(split_transfer_set(X, Y, DistillConfig(validation_fraction=0.1,
+                                                           test_fraction=0.1)),
+                    DistillConfig(lm_max_nfev=5))
+    again = TanhNet.from_state_dict(net.state_dict())
+    np.testing.assert_array_equal(again(X), net(X))

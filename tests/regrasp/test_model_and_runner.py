@@ -1,0 +1,57 @@
+"""Grasp model (dictionary + SVM + PCA) and the runner's shaking modes."""
+
+import io
+
+import numpy as np
+import pytest
+import torch
+from test_predictor import _synthetic
+
+from envs.regrasp_world import EpisodeConfig
+from regrasp.evaluate import markdown_table, read_rows, write_row
+from regrasp.model import GraspModel
+from regrasp.runner import GraspRunner
+from regrasp.sthmp import STHMPConfig
+
+_CFG = STHMPConfig(atoms=20, ksvd_iterations=3, training_patches=2000)
+
+
+def test_model_predicts_and_survives_a_weights_only_round_trip():
+    data = _synthetic(n=80)
+    model = GraspModel.fit(data, _CFG, components=20, seed=0)
+    X = model.descriptors(data.tactile)
+    assert np.mean(model.predict(X) == data.success) > 0.9  # training accuracy
+    phi = model.phi(X)
+    assert phi.shape == (80, 20)
+    np.testing.assert_allclose(phi.std(axis=0, ddof=1), 1.0, rtol=1e-3)  # whitened
+    buf = io.BytesIO()
+    torch.save(model.state_dict(), buf)
+    buf.seek(0)
+    again = GraspModel.from_state_dict(torch.load(buf, weights_only=True), _CFG)
+    np.testing.assert_allclose(again.phi(X[:5], 5), phi[:5, :5], rtol=1e-12, atol=1e-12)
+    np.testing.assert_array_equal(again.predict(X), model.predict(X))
+
+
+@pytest.mark.parametrize("bias, shaken", [(1.0, True), (-1.0, False)])
+def test_runner_shakes_only_grasps_called_stable(bias, shaken):
+    rng = np.random.default_rng(0)
+    D = rng.normal(size=(16, 20))
+    D /= np.linalg.norm(D, axis=0)
+    dim = 2 * 20 * 14 * 31
+    model = GraspModel(_CFG, D, np.zeros(dim), bias, np.zeros(dim), np.eye(3, dim))
+    config = EpisodeConfig(object="box", mass=0.4, grip_force=16.0, friction=0.5)
+    with GraspRunner(config, {"m": model}, "m") as runner:
+        (result,) = runner.run(np.zeros((1, 6)), "if_stable")
+    assert result.shaken is shaken and result.held is shaken  # a centred box grasp holds
+    assert result.stable["m"] is (bias > 0) and result.phi["m"].shape == (3,)
+
+
+def test_table_from_rows(tmp_path):
+    write_row({"grasps": 10, "after_0": 0.5, "after_1": 0.8, "after_2": 0.9, "after_3": 1.0,
+               "combined_1": 0.85, "predictor_accuracy": 0.7}, "box", tmp_path)
+    write_row({"grasps": 10, "after_0": 0.4, "after_1": float("nan"), "after_2": float("nan"),
+               "after_3": float("nan"), "combined_1": 0.6, "predictor_accuracy": 0.9},
+              "novel", tmp_path)
+    table = markdown_table(read_rows(tmp_path))
+    assert "| box | 10 | 50.0 | 80.0 | 90.0 | 100.0 | 85.0 | 70.0 |" in table
+    assert "| novel | 10 | 40.0 | – | – | – | 60.0 | 90.0 |" in table
