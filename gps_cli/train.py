@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import json
 import time
 from pathlib import Path
 from typing import Any
@@ -69,6 +70,11 @@ def run(args: argparse.Namespace) -> int:
     out = args.out or Path("runs") / f"{path.stem}-seed{config.seed}"
     start = time.perf_counter()
     policy = train(config, out, resume=args.resume, progress=not args.no_progress)
-    print(f"policy: {policy}\nrun directory: {out}\nwall time: "
-          f"{time.perf_counter() - start:.0f} s")
+    evaluation = json.loads((out / "evaluation.json").read_text())
+    print(f"\n| object | position | success ({config.evaluation.trials} trials) |\n|---|---|---|")
+    for c in evaluation["conditions"]:
+        print(f"| {c['object']} | ({c['position'][0]:.2f}, {c['position'][1]:.2f}) | "
+              f"{100 * c['success_rate']:.0f} % |")
+    print(f"\npolicy: {policy}\nrun directory: {out} (metrics.jsonl, learning_curve.png)\n"
+          f"wall time: {time.perf_counter() - start:.0f} s")
     return 0

@@ -23,7 +23,7 @@ _TAG = "__ndarray__"
 
 def _encode(value: Any) -> Any:
     if isinstance(value, np.ndarray):
-        return {_TAG: torch.from_numpy(np.ascontiguousarray(value))}
+        return {_TAG: torch.from_numpy(np.array(value, order="C"))}  # a writable copy
     if isinstance(value, np.generic):
         return value.item()
     if isinstance(value, dict):

@@ -89,7 +89,7 @@ class PolicyConfig:
     """Initialise the conv layers from the distance regressor (seed 002 §III-B)."""
     pretrain_images: int = 2000
     """Images of the regressor's data set."""
-    pretrain_epochs: int = 15
+    pretrain_epochs: int = 60
     """Regressor training epochs."""
     policy_prior: GMMPriorConfig | None = field(
         default_factory=lambda: GMMPriorConfig(min_samples_per_cluster=20))
