@@ -23,7 +23,7 @@ from regrasp.config import RegraspConfig
 from regrasp.data import GraspDataset, load_dataset
 from regrasp.distill import TanhNet, fit_adam, fit_lm, split_transfer_set
 from regrasp.model import GraspModel
-from regrasp.train import TrainedObject
+from regrasp.train import TrainedObject, fitted_model
 
 __all__ = ["CombinedPolicy", "distill", "load_combined", "save_combined", "transfer_set"]
 
@@ -63,8 +63,7 @@ def distill(trained: dict[str, TrainedObject], data_root: Path, config: RegraspC
     """
     cfg = config.distill
     datasets = {name: load_dataset(Path(data_root) / name) for name in trained}
-    union = GraspDataset(*(np.concatenate(a) for a in zip(*datasets.values(), strict=True)))
-    general = GraspModel.fit(union, config.features, cfg.components, seed=config.seed)
+    general = fitted_model([Path(data_root) / n for n in trained], config, Path(data_root))
     X, Y = transfer_set(trained, datasets, general)
     split = split_transfer_set(X, Y, cfg, seed=config.seed)
     report: dict[str, float] = {"examples": float(len(X)), "test": float(len(split.X_test)),

@@ -12,6 +12,7 @@ import hashlib
 import io
 import json
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -22,7 +23,7 @@ import torch
 from gps.utils.config import to_dict
 from gps.utils.io import atomic_write_bytes
 from regrasp.config import RegraspConfig
-from regrasp.data import collect, load_dataset
+from regrasp.data import GraspDataset, collect, load_dataset
 from regrasp.model import GraspModel
 from regrasp.policy import GraspOutcome, LinearRegraspPolicy, learn_policy
 from regrasp.runner import GraspRunner
@@ -63,7 +64,7 @@ def train_object(name: str, config: RegraspConfig, data_dir: Path, grasps: int =
     episode = config.episode_for(name)
     if not any(Path(data_dir).glob("chunk-*.npz")):
         collect(episode, grasps, data_dir, seed=config.seed, workers=workers)
-    model = fitted_model(data_dir, config)
+    model = fitted_model([data_dir], config, data_dir)
     k = config.reps.components
     grasp_rng = np.random.default_rng([config.seed, 1])
     noise = np.asarray(episode.noise_std)
@@ -84,16 +85,19 @@ def train_object(name: str, config: RegraspConfig, data_dir: Path, grasps: int =
     return TrainedObject(name, model, policy, curve, time.perf_counter() - start)
 
 
-def fitted_model(data_dir: Path, config: RegraspConfig) -> GraspModel:
-    """The grasp model of a data set, fitted once and cached beside it.
+def fitted_model(data_dirs: Sequence[Path], config: RegraspConfig,
+                 cache_dir: Path) -> GraspModel:
+    """The grasp model of one or several data sets (concatenated), fitted once and cached.
 
-    The cache file ``model-<key>.pt`` is keyed by the feature config, the PCA size, the seed
-    and the number of grasps, so a grown data set or other settings refit.
+    The cache file ``cache_dir/model-<key>.pt`` is keyed by the data sets' folder names and
+    sizes, the feature config, the PCA size and the seed, so a grown data set refits.
     """
-    data = load_dataset(data_dir)
-    key = hashlib.sha1(json.dumps([to_dict(config.features), config.distill.components,
-                                   config.seed, len(data.success)]).encode()).hexdigest()[:12]
-    path = Path(data_dir) / f"model-{key}.pt"
+    parts = [load_dataset(d) for d in data_dirs]
+    data = GraspDataset(*(np.concatenate(a) for a in zip(*parts, strict=True)))
+    key = hashlib.sha1(json.dumps([[Path(d).name for d in data_dirs],
+                                   [len(d.success) for d in parts], to_dict(config.features),
+                                   config.distill.components, config.seed]).encode())
+    path = Path(cache_dir) / f"model-{key.hexdigest()[:12]}.pt"
     if path.is_file():
         return GraspModel.from_state_dict(torch.load(path, weights_only=True), config.features)
     model = GraspModel.fit(data, config.features, config.distill.components, seed=config.seed)
