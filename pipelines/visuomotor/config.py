@@ -116,6 +116,9 @@ class RunConfig:
     """Object placements (x, y); conditions are objects × positions."""
     seed: int = 0
     """Seed of everything random in the run."""
+    torch_threads: int = 0
+    """Threads of torch's CPU kernels (0: torch's default, the core count). One thread per
+    process is faster when other jobs share the cores (a 2-thread CNN step slowed ~5× there)."""
     world: WorldConfig = field(default_factory=WorldConfig)
     """The simulated world."""
     cost: CostConfig = field(default_factory=CostConfig)
@@ -140,6 +143,8 @@ class RunConfig:
             raise ValueError("objects must name at least one training object")
         if not self.positions:
             raise ValueError("positions must hold at least one (x, y)")
+        if self.torch_threads < 0:
+            raise ValueError(f"torch_threads must be >= 0, got {self.torch_threads}")
 
     def conditions(self) -> list[ConditionConfig]:
         """The training conditions, objects × positions."""

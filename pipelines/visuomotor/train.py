@@ -24,6 +24,7 @@ from typing import Any
 import numpy as np
 import torch
 import yaml
+from threadpoolctl import threadpool_limits
 from torch import nn
 from tqdm import tqdm
 
@@ -83,10 +84,21 @@ def _network_factory(config: RunConfig):  # type: ignore[no-untyped-def]
 def train(config: RunConfig, out: Path, resume: bool = False, progress: bool = True) -> Path:
     """Run the whole pipeline into the run directory ``out``; returns the policy's path.
 
+    NumPy's BLAS runs single-threaded here: the control maths works on matrices of tens of
+    rows, where threads only add synchronisation, and on a busy 2-core machine a threaded
+    BLAS made the GMM fits 5–20× slower (measured).
+
     Raises:
         FileExistsError: ``out`` already holds a run and ``resume`` is False.
         ValueError: ``resume`` with a checkpoint of a different config.
     """
+    if config.torch_threads > 0:
+        torch.set_num_threads(config.torch_threads)
+    with threadpool_limits(limits=1, user_api="blas"):
+        return _train(config, out, resume, progress)
+
+
+def _train(config: RunConfig, out: Path, resume: bool, progress: bool) -> Path:
     out.mkdir(parents=True, exist_ok=True)
     config_text = yaml.safe_dump(to_dict(config), sort_keys=False)
     checkpoint_path = out / "checkpoint.pt"
