@@ -132,11 +132,13 @@ def plot_curve(curve: list[float], name: str, path: Path, samples: int) -> None:
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from matplotlib.ticker import MaxNLocator
 
     fig, ax = plt.subplots(figsize=(4.5, 3.2))
     ax.plot(np.arange(1, len(curve) + 1), curve, "o-")
     ax.set(xlabel="policy update", ylabel=f"mean reward ({samples} regrasps)",
            title=f"REPS regrasp policy: {name}", ylim=(0, 1))
+    ax.xaxis.set_major_locator(MaxNLocator(integer=True))
     ax.grid(alpha=0.3)
     fig.tight_layout()
     buf = io.BytesIO()
