@@ -217,7 +217,8 @@ class TorchPolicyOpt:
                     and stopper.check(self.steps_taken, self.config.patience):
                 break
         if stopper is not None:
-            stopper.check(self.steps_taken, 0)
+            if self.steps_taken % self.config.validation_interval:
+                stopper.check(self.steps_taken, 0)  # the last steps count too
             stopper.restore()
             self.validation_losses = stopper.losses
         policy.network.eval()
