@@ -9,12 +9,13 @@ the reward adds ``-w_g·C_grasp`` (C_grasp = −10 success, +1 failure).
 
 from __future__ import annotations
 
+import dataclasses
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
 
-from envs.config import CameraConfig, ConditionConfig, WorldConfig
+from envs.config import ConditionConfig, WorldConfig
 from envs.world import STATE_SLICES, GraspWorld
 
 __all__ = ["BaxterGraspEnv"]
@@ -43,8 +44,8 @@ class BaxterGraspEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
                      1.0, 1.0, 1e-5, 1e-3, 1.0),
                  render_mode: str | None = "rgb_array"):
         base = world or WorldConfig()
-        cam = CameraConfig(**{**base.camera.__dict__, "width": image_size, "height": image_size})
-        self._config = WorldConfig(**{**base.__dict__, "camera": cam})
+        cam = dataclasses.replace(base.camera, width=image_size, height=image_size)
+        self._config = dataclasses.replace(base, camera=cam)
         self._nominal = ConditionConfig(object, position=position, yaw=yaw)
         self._position_noise = float(position_noise)
         self.world = GraspWorld(self._config, [self._nominal])

@@ -15,6 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import pybullet as p
+from scipy.spatial.transform import Rotation
 
 from envs.robot_assets import baxter_urdf_path
 
@@ -126,13 +127,25 @@ class BaxterArm:
             p.resetJointState(self.body, j, float(opening), 0.0, physicsClientId=self.client)
         self.set_gripper(closed=False)
 
+    def _movable_angles(self) -> list[float]:
+        """Angles of every movable joint (arm, other arm, head, fingers).
+
+        PyBullet's dynamics queries need them all.
+        """
+        states = p.getJointStates(self.body, self.movable, physicsClientId=self.client)
+        return [s[0] for s in states]
+
     def gravity_torque(self) -> np.ndarray:
         """Gravity-compensation torques of the arm joints at the current pose, (7,)."""
-        states = p.getJointStates(self.body, self.movable, physicsClientId=self.client)
-        q = [s[0] for s in states]
-        tau = p.calculateInverseDynamics(self.body, q, self._zeros, self._zeros,
-                                         physicsClientId=self.client)
+        tau = p.calculateInverseDynamics(self.body, self._movable_angles(), self._zeros,
+                                         self._zeros, physicsClientId=self.client)
         return np.asarray(tau)[self._arm_pos]
+
+    def arm_mass_matrix(self) -> np.ndarray:
+        """Joint-space mass matrix of the arm at the current pose, (7, 7)."""
+        mass = np.asarray(p.calculateMassMatrix(self.body, self._movable_angles(),
+                                                physicsClientId=self.client))
+        return mass[np.ix_(self._arm_pos, self._arm_pos)]
 
     def apply_torque(self, torque: np.ndarray) -> None:
         """Send ``gravity + clip(torque, ±effort)`` to the arm for the next physics step."""
@@ -185,6 +198,4 @@ class BaxterArm:
 
 def _matrix_to_quaternion(rotation: np.ndarray) -> list[float]:
     """Rotation matrix (3, 3) to a PyBullet quaternion (x, y, z, w)."""
-    from scipy.spatial.transform import Rotation
-
     return list(map(float, Rotation.from_matrix(rotation).as_quat()))

@@ -11,7 +11,6 @@ world's gravity compensation, with gains low enough for Baxter's small wrist ine
 from __future__ import annotations
 
 import numpy as np
-import pybullet as p
 
 from envs.grasp_posture import top_grasp_pose
 from envs.world import GraspWorld
@@ -72,11 +71,7 @@ class ScriptedGrasp:
         q, qd = x[:7], x[7:14]
         q_ref, qd_ref = self.reference(t)
         acc = self.kp * (q_ref - q) + self.kd * (qd_ref - qd)
-        states = p.getJointStates(robot.body, robot.movable, physicsClientId=robot.client)
-        mass = np.asarray(p.calculateMassMatrix(robot.body, [s[0] for s in states],
-                                                physicsClientId=robot.client))
-        idx = robot._arm_pos
-        tau = mass[np.ix_(idx, idx)] @ acc
+        tau = robot.arm_mass_matrix() @ acc
         return np.clip(tau, -robot.effort, robot.effort)
 
 

@@ -23,7 +23,7 @@ from envs.config import ConditionConfig, WorldConfig
 from envs.grasp_posture import grasp_posture
 from envs.objects import LoadedObject, ObjectSpec, load_object
 from envs.quiet import quiet_stdout
-from envs.robot import BaxterArm
+from envs.robot import ARM_JOINTS, BaxterArm
 
 __all__ = ["GraspWorld", "STATE_SLICES"]
 
@@ -212,7 +212,6 @@ class GraspWorld:
             raise ValueError(f"action has a non-finite torque: {u.tolist()}")
         over = np.abs(u) > self.robot.effort * (1 + 1e-6)
         if np.any(over):
-            from envs.robot import ARM_JOINTS
             j = int(np.argmax(over))
             raise ValueError(f"torque {u[j]:.3g} Nm on {ARM_JOINTS[j]} exceeds its effort "
                              f"limit ±{self.robot.effort[j]:g} Nm")
