@@ -7,6 +7,7 @@ images (the trajectory-only stage, which never looks at the camera) only the las
 
 from __future__ import annotations
 
+import dataclasses
 import time
 
 import numpy as np
@@ -24,11 +25,21 @@ class GraspAgent:
     Args:
         world: The world, holding the conditions.
         images: Render the camera into the observations at every step.
+        placement_noise: Std (metres) of a Gaussian jitter of the object's (x, y) placement
+            drawn before every noisy rollout; the grasp posture follows the object. Training
+            on a neighbourhood of each placement, rather than one point, is what lets the
+            policy hold under a few millimetres of placement error at test time. Noise-free
+            rollouts (evaluations) leave the placement as :meth:`place` last set it.
     """
 
-    def __init__(self, world: GraspWorld, images: bool = False):
+    def __init__(self, world: GraspWorld, images: bool = False, placement_noise: float = 0.0):
+        if placement_noise < 0:
+            raise ValueError(f"placement_noise must be >= 0, got {placement_noise}")
         self.world = world
         self.images = images
+        self.placement_noise = placement_noise
+        self.nominal_conditions = [c.config for c in world.conditions]
+        """The conditions as the world was built with them; :meth:`place` offsets from these."""
         cam = world.config.camera
         self.image_shape = (3, cam.height, cam.width)
         self.dX = GraspWorld.dX
@@ -57,6 +68,8 @@ class GraspAgent:
         the clipped actions are what the sample records.
         """
         world = self.world
+        if noisy and self.placement_noise > 0:
+            self.place(condition, rng.normal(0.0, self.placement_noise, 2))
         effort = world.robot.effort
         X = np.empty((self.T, self.dX))
         U = np.empty((self.T, self.dU))
@@ -69,3 +82,10 @@ class GraspAgent:
             X[t], U[t], obs_all[t] = x, u, obs
             x = world.step(u)
         return Sample(X, U, obs_all, success=world.finish())
+
+    def place(self, condition: int, offset: np.ndarray | tuple[float, float] = (0.0, 0.0)) -> None:
+        """Put condition ``condition``'s object at its nominal (x, y) plus ``offset`` (metres)."""
+        nominal = self.nominal_conditions[condition]
+        position = (nominal.position[0] + float(offset[0]), nominal.position[1] + float(offset[1]))
+        if self.world.conditions[condition].config.position != position:
+            self.world.set_condition(condition, dataclasses.replace(nominal, position=position))

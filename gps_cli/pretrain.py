@@ -1,42 +1,26 @@
 """``gps pretrain``: generate the distance-regressor data set and pretrain the conv layers.
 
-Seed 002 §III-B: a CNN with the policy's conv layers learns to predict the gripper's and the
-object's 3-point encodings from ~2000 simulated images; its conv weights then initialise the
-policy (:meth:`models.cnn_policy.CNNPolicy.load_conv_from`). The training pipeline calls
-:func:`load_or_train_regressor`, which caches the trained regressor on disk keyed by every
-parameter, so the pretraining runs once per data set and setting.
+The library code is :mod:`pipelines.pretrain`; ``gps train`` calls it on its own when the
+regressor is not cached yet.
 """
 
 from __future__ import annotations
 
 import argparse
-import hashlib
-import io
-import json
 import time
 from pathlib import Path
 
-import torch
+__all__ = ["add_arguments", "run"]
 
-from envs.cache import cache_dir
-from gps.utils.io import atomic_write_bytes
-from gps_cli.distance_data import DistanceDataConfig, dataset_key, generate_distance_dataset
-from models.distance_regressor import DistanceRegressor, train_regressor
-
-__all__ = ["DEFAULT_EPOCHS", "add_arguments", "load_or_train_regressor", "load_regressor",
-           "pretrained_conv_path", "run", "save_regressor", "train_distance_regressor"]
-
-DEFAULT_EPOCHS = 60
-"""Epochs of the default pretraining. Measured on 2000 images at 64x64 (seed 0): validation
-mean point error 3.3 cm after 30 epochs, 2.7 cm after 60 (gripper 4.6 cm, object 0.7 cm, vs
-9.9 cm and 3.8 cm for predicting the mean), still falling slowly."""
+_DEFAULT_EPOCHS = 60
+"""``pipelines.pretrain.DEFAULT_EPOCHS``, repeated so ``gps --help`` imports no torch."""
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Options of ``gps pretrain``."""
     parser.add_argument("--images", type=int, default=2000, help="data-set size (default 2000)")
-    parser.add_argument("--epochs", type=int, default=DEFAULT_EPOCHS,
-                        help=f"training epochs (default {DEFAULT_EPOCHS})")
+    parser.add_argument("--epochs", type=int, default=_DEFAULT_EPOCHS,
+                        help=f"training epochs (default {_DEFAULT_EPOCHS})")
     parser.add_argument("--seed", type=int, default=0, help="seed of the data and the training")
     parser.add_argument("--image-size", type=int, default=64, help="camera resolution (pixels)")
     parser.add_argument("--out", type=Path, default=None,
@@ -46,6 +30,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Generate or load the data set, train the regressor, save it and print its errors."""
+    from pipelines.pretrain.data import DistanceDataConfig
+    from pipelines.pretrain.regressor import (
+        pretrained_conv_path,
+        save_regressor,
+        train_distance_regressor,
+    )
+
     data = DistanceDataConfig(images=args.images, image_size=args.image_size, seed=args.seed)
     start = time.perf_counter()
     model, history = train_distance_regressor(data, args.epochs, args.seed,
@@ -58,72 +49,3 @@ def run(args: argparse.Namespace) -> int:
     print(f"  mean point error: train {train_cm:.2f} cm, validation {val_cm:.2f} cm")
     print(f"  saved to {out}")
     return 0
-
-
-def train_distance_regressor(data: DistanceDataConfig, epochs: int, seed: int,
-                             progress: bool = True,
-                             ) -> tuple[DistanceRegressor, dict[str, list[float]]]:
-    """Generate (or load from the cache) ``data`` and train a regressor on it.
-
-    Returns:
-        The trained regressor and its history (see :func:`models.train_regressor`).
-    """
-    dataset = generate_distance_dataset(data, progress=progress)
-    return train_regressor(dataset.images, dataset.labels.astype("float32"), epochs=epochs,
-                           seed=seed, progress=progress)
-
-
-def pretrained_conv_path(data: DistanceDataConfig, epochs: int, seed: int,
-                         root: Path | None = None) -> Path:
-    """Cache file of the regressor trained on ``data`` for ``epochs`` with ``seed``.
-
-    Under ``root`` or ``cache_dir("pretrained")``; the name hashes the data set's key, the
-    epochs and the seed.
-    """
-    spec = json.dumps({"data": dataset_key(data), "epochs": epochs, "seed": seed})
-    key = hashlib.sha256(spec.encode()).hexdigest()[:16]
-    return (root or cache_dir("pretrained")) / f"regressor-{key}.pt"
-
-
-def load_or_train_regressor(data: DistanceDataConfig | None = None,
-                            epochs: int = DEFAULT_EPOCHS, seed: int = 0,
-                            progress: bool = True, root: Path | None = None) -> DistanceRegressor:
-    """The pretrained regressor for these settings: loaded if cached, else trained and cached.
-
-    Args:
-        data: Data-set parameters (default: 2000 images at 64x64, seed 0).
-        epochs: Training epochs.
-        seed: Training seed.
-        progress: Show progress bars while generating and training.
-        root: Cache folder of the regressor (default ``cache_dir("pretrained")``).
-
-    Returns:
-        The regressor in eval mode; pass it to ``CNNPolicy.load_conv_from``.
-    """
-    data = data or DistanceDataConfig()
-    path = pretrained_conv_path(data, epochs, seed, root)
-    if path.exists():
-        return load_regressor(path)
-    model, _ = train_distance_regressor(data, epochs, seed, progress)
-    save_regressor(model, path)
-    return model
-
-
-def save_regressor(model: DistanceRegressor, path: Path) -> Path:
-    """Write ``model``'s state dict to ``path`` atomically; returns ``path``."""
-    buffer = io.BytesIO()
-    torch.save(model.state_dict(), buffer)
-    return atomic_write_bytes(path, buffer.getvalue())
-
-
-def load_regressor(path: Path) -> DistanceRegressor:
-    """A :class:`DistanceRegressor` (eval mode) from a state dict saved by :func:`save_regressor`.
-
-    The layer sizes are read from the tensors' shapes; only tensors are unpickled.
-    """
-    state = torch.load(path, map_location="cpu", weights_only=True)
-    model = DistanceRegressor(filters=state["trunk.conv1.weight"].shape[0],
-                              hidden_units=state["head.0.weight"].shape[0],
-                              output_dim=state["head.2.weight"].shape[0])
-    model.load_state_dict(state)
-    return model.eval()

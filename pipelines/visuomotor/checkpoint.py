@@ -50,16 +50,22 @@ def save_checkpoint(path: Path, state: dict[str, Any]) -> Path:
     return atomic_write_bytes(path, buffer.getvalue())
 
 
-def load_checkpoint(path: Path) -> dict[str, Any]:
+def load_checkpoint(path: Path | bytes, source: str | None = None) -> dict[str, Any]:
     """Read a checkpoint written by :func:`save_checkpoint` (tensors and plain data only).
+
+    ``path`` may also be the file's bytes (a policy shipped to a remote job); ``source``
+    then names it in errors.
 
     Raises:
         ValueError: The file is not a checkpoint (the message names it).
     """
+    if isinstance(path, bytes):
+        path, source = io.BytesIO(path), source or "<bytes>"  # type: ignore[assignment]
+    name = source or path
     try:
         state = torch.load(path, map_location="cpu", weights_only=True)
     except Exception as err:  # torch raises several types for a corrupt or foreign file
-        raise ValueError(f"{path} is not a readable checkpoint: {err}") from err
+        raise ValueError(f"{name} is not a readable checkpoint: {err}") from err
     if not isinstance(state, dict):
-        raise ValueError(f"{path} is not a checkpoint (top level is {type(state).__name__})")
+        raise ValueError(f"{name} is not a checkpoint (top level is {type(state).__name__})")
     return _decode(state)

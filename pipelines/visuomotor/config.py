@@ -114,6 +114,10 @@ class RunConfig:
     """Training shapes (seed 002 §IV-B); any object name or mesh/URDF path."""
     positions: tuple[tuple[float, float], ...] = ((0.68, -0.50),)
     """Object placements (x, y); conditions are objects × positions."""
+    placement_noise: float = 0.003
+    """Std of the Gaussian jitter of every training rollout's object placement, metres (the
+    grasp posture follows it). 0 trains on the nominal placement only; the evaluation jitters
+    by ``evaluation.position_noise``."""
     seed: int = 0
     """Seed of everything random in the run."""
     torch_threads: int = 0
@@ -143,6 +147,8 @@ class RunConfig:
             raise ValueError("objects must name at least one training object")
         if not self.positions:
             raise ValueError("positions must hold at least one (x, y)")
+        if self.placement_noise < 0:
+            raise ValueError(f"placement_noise must be >= 0, got {self.placement_noise}")
         if self.torch_threads < 0:
             raise ValueError(f"torch_threads must be >= 0, got {self.torch_threads}")
 

@@ -35,10 +35,13 @@ def save_policy(path: Path, policy_opt: TorchPolicyOpt, config: RunConfig) -> Pa
                                   "policy": policy_opt.policy.state_dict()})
 
 
-def load_policy(path: Path) -> tuple[TorchPolicy, RunConfig]:
-    """The policy saved by :func:`save_policy`, ready to act, and its run config."""
-    state: dict[str, Any] = load_checkpoint(path)
-    config = from_dict(RunConfig, state["config"], source=str(path))
+def load_policy(path: Path | bytes, source: str | None = None) -> tuple[TorchPolicy, RunConfig]:
+    """The policy saved by :func:`save_policy`, ready to act, and its run config.
+
+    ``path`` may be the file's bytes, ``source`` naming them in errors.
+    """
+    state: dict[str, Any] = load_checkpoint(path, source)
+    config = from_dict(RunConfig, state["config"], source=source or str(path))
     net = config.policy.network
     policy = TorchPolicy(FlatCNN(CNNPolicy(net)), net.observation_dim, net.action_dim)
     policy.load_state_dict(state["policy"])

@@ -70,8 +70,8 @@ def _network_factory(config: RunConfig):  # type: ignore[no-untyped-def]
     def factory(dO: int, dU: int) -> nn.Module:
         cnn = CNNPolicy(config.policy.network)
         if config.policy.pretrained_conv:
-            from gps_cli.distance_data import DistanceDataConfig
-            from gps_cli.pretrain import load_or_train_regressor
+            from pipelines.pretrain.data import DistanceDataConfig
+            from pipelines.pretrain.regressor import load_or_train_regressor
 
             data = DistanceDataConfig(images=config.policy.pretrain_images,
                                       image_size=config.world.camera.width, seed=config.seed)
@@ -114,7 +114,8 @@ def _train(config: RunConfig, out: Path, resume: bool, progress: bool) -> Path:
     cost = build_cost(config)
     M = len(world.conditions)
     T, dU = config.world.episode_steps, GraspWorld.dU
-    state_agent, image_agent = GraspAgent(world, images=False), GraspAgent(world, images=True)
+    state_agent = GraspAgent(world, images=False, placement_noise=config.placement_noise)
+    image_agent = GraspAgent(world, images=True, placement_noise=config.placement_noise)
     initial = [init_lqr(world.reset(m), T, dU, config.init) for m in range(M)]
 
     n_image = config.policy.network.image_numbers

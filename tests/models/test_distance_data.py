@@ -2,8 +2,8 @@ import numpy as np
 import pytest
 
 from envs.grasp_posture import grasp_posture
-from gps_cli import distance_data
-from gps_cli.distance_data import (
+from pipelines.pretrain import data as distance_data
+from pipelines.pretrain.data import (
     DistanceDataConfig,
     dataset_dir,
     generate_distance_dataset,

@@ -1,10 +1,10 @@
 import pytest
 import torch
 
-from gps_cli import pretrain
-from gps_cli.distance_data import DistanceDataConfig
 from gps_cli.main import main
 from models.cnn_policy import CNNPolicy, CNNPolicyConfig
+from pipelines.pretrain import regressor as pretrain
+from pipelines.pretrain.data import DistanceDataConfig
 
 DATA = DistanceDataConfig(images=16, chunk_size=16, image_size=32, seed=2)
 

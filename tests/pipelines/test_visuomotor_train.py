@@ -12,32 +12,10 @@ from gps_cli.train import load_run_config
 from pipelines.visuomotor.policy import load_policy
 from pipelines.visuomotor.train import train
 
-TINY = [
-    "objects=[cylinder]",
-    "world.episode_steps=12",
-    "world.close_seconds=0.2",
-    "world.retract_seconds=0.3",
-    "world.camera.width=32",
-    "world.camera.height=32",
-    "policy.network.image_size=32",
-    "policy.pretrained_conv=false",
-    "policy.iterations=15",
-    "stage1.iterations=2",
-    "stage1.samples_per_iteration=3",
-    "stage1.target_success=null",
-    "stage2.iterations=2",
-    "stage2.samples_per_iteration=3",
-    "evaluation.trials=1",
-]
 
-
-def _tiny():
-    return load_run_config("quickstart", TINY)[0]
-
-
-def test_run_directory_holds_config_metrics_curve_and_policy(tmp_path):
+def test_run_directory_holds_config_metrics_curve_and_policy(tmp_path, tiny_config):
     out = tmp_path / "run"
-    policy_path = train(_tiny(), out, progress=False)
+    policy_path = train(tiny_config(), out, progress=False)
     assert {"config.yaml", "metrics.jsonl", "checkpoint.pt", "policy.pt", "evaluation.json",
             "learning_curve.png"} <= {p.name for p in out.iterdir()}
     lines = [json.loads(line) for line in (out / "metrics.jsonl").read_text().splitlines()]
@@ -45,16 +23,16 @@ def test_run_directory_holds_config_metrics_curve_and_policy(tmp_path):
     assert all(r["sampling_s"] > 0 and r["traj_opt_s"] > 0 for r in lines)
     assert all(r["policy_training_s"] > 0 for r in lines if r["stage"] == "stage2")
     policy, config = load_policy(policy_path)
-    assert config == _tiny()
+    assert config == tiny_config()
     obs = np.random.default_rng(0).uniform(0, 1, (2, 1, policy.dO))
     mu, sigma = policy.prob(obs)
     assert mu.shape == (2, 1, 7) and np.all(np.isfinite(mu))
     with pytest.raises(FileExistsError):
-        train(_tiny(), out, progress=False)
+        train(tiny_config(), out, progress=False)
 
 
-def test_killed_and_resumed_run_ends_with_the_same_policy(tmp_path, monkeypatch):
-    reference = train(_tiny(), tmp_path / "whole", progress=False)
+def test_killed_and_resumed_run_ends_with_the_same_policy(tmp_path, monkeypatch, tiny_config):
+    reference = train(tiny_config(), tmp_path / "whole", progress=False)
 
     original = GPSAlgorithm.iteration
     calls = {"n": 0}
@@ -67,9 +45,9 @@ def test_killed_and_resumed_run_ends_with_the_same_policy(tmp_path, monkeypatch)
 
     monkeypatch.setattr(GPSAlgorithm, "iteration", dies_in_stage_two)
     with pytest.raises(KeyboardInterrupt):
-        train(_tiny(), tmp_path / "killed", progress=False)
+        train(tiny_config(), tmp_path / "killed", progress=False)
     monkeypatch.setattr(GPSAlgorithm, "iteration", original)
-    resumed = train(_tiny(), tmp_path / "killed", resume=True, progress=False)
+    resumed = train(tiny_config(), tmp_path / "killed", resume=True, progress=False)
 
     a = torch.load(reference, weights_only=True)["policy"]["network"]
     b = torch.load(resumed, weights_only=True)["policy"]["network"]

@@ -1,0 +1,79 @@
+"""``gps eval generalization|robustness RUN_DIR ...``: seed 002's Tables I and II."""
+
+from __future__ import annotations
+
+import argparse
+import time
+from pathlib import Path
+
+__all__ = ["add_arguments", "run"]
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Options of ``gps eval``."""
+    from envs.objects import OBJECT_NAMES
+    from pipelines.evaluation import AXES
+    from pipelines.sweep.backends import BACKENDS
+
+    sub = parser.add_subparsers(dest="experiment", required=True)
+    common = argparse.ArgumentParser(add_help=False)
+    common.add_argument("run_dirs", nargs="+", type=Path, help="finished training runs")
+    common.add_argument("--objects", nargs="+", default=list(OBJECT_NAMES),
+                        help="object names or OBJ/STL/URDF paths (default: the six)")
+    common.add_argument("--position-noise", type=float, default=0.003,
+                        help="std of each trial's placement jitter, metres (default 0.003)")
+    common.add_argument("--seed", type=int, default=0, help="seed of the placements")
+    common.add_argument("--out", type=Path, default=Path("runs/eval"),
+                        help="directory for the tables and plots (default runs/eval)")
+    common.add_argument("--backend", choices=BACKENDS, default="local")
+    common.add_argument("--workers", type=int, default=1,
+                        help="policies evaluated in parallel (default 1: in this process)")
+    common.add_argument("--address", help="Ray cluster address (ray backend; default: local)")
+    g = sub.add_parser("generalization", parents=[common],
+                       help="success of each policy on each object (seed 002 Table I)")
+    g.add_argument("--trials", type=int, default=20, help="rollouts per object (default 20)")
+    r = sub.add_parser("robustness", parents=[common],
+                       help="success under grasp-posture errors (seed 002 Table II)")
+    r.add_argument("--axis", nargs="+", choices=sorted(AXES), default=["x"],
+                   help="error axes (default x, as in the seed)")
+    r.add_argument("--offsets", nargs="+", type=float,
+                   help="errors in cm (x, y) or degrees (yaw); default 0.5 1 1.5 cm / 5 10 15°")
+    r.add_argument("--trials", type=int, default=5, help="rollouts per test (default 5)")
+
+
+def run(args: argparse.Namespace) -> int:
+    """Evaluate every run directory, print the table(s), write them under ``--out``."""
+    from pipelines.evaluation import (
+        DEFAULT_OFFSETS,
+        generalization_job,
+        load_policy_ref,
+        robustness_job,
+        write_generalization,
+        write_robustness,
+    )
+    from pipelines.sweep.backends import Job, make_backend
+
+    if args.trials < 1:
+        raise SystemExit(f"gps eval: --trials must be >= 1, got {args.trials}")
+    start = time.perf_counter()
+    refs = [load_policy_ref(d) for d in args.run_dirs]
+    backend = make_backend(args.backend, args.workers, args.address)
+    threads = 1 if args.workers > 1 else None
+    common = {"objects": list(args.objects), "trials": args.trials,
+              "position_noise": args.position_noise, "seed": args.seed, "threads": threads,
+              "progress": args.workers == 1 and args.backend == "local"}
+    if args.experiment == "generalization":
+        jobs = [Job(ref.label, generalization_job, {"ref": ref, **common}) for ref in refs]
+        results = backend.run(jobs, desc="generalization")
+        tables = [write_generalization(results, args.out)]
+    else:
+        jobs = [Job(f"{ref.label} {axis}", robustness_job,
+                    {"ref": ref, "axis": axis,
+                     "offsets": list(args.offsets or DEFAULT_OFFSETS[axis]), **common})
+                for axis in args.axis for ref in refs]
+        results = backend.run(jobs, desc="robustness")
+        tables = list(write_robustness(results, args.out).values())
+    for table in tables:
+        print("\n" + table.markdown())
+    print(f"tables and plots in {args.out}; wall time {time.perf_counter() - start:.0f} s")
+    return 0

@@ -1,0 +1,51 @@
+"""Seed 002 §IV-B, Table I: each trained policy's success on each object, seen or not."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from envs.config import ConditionConfig
+from gps.utils.io import atomic_write_text
+from pipelines.evaluation.jobs import PolicyRef, evaluate_conditions
+from pipelines.evaluation.tables import Table
+from pipelines.visuomotor.policy import load_policy
+
+__all__ = ["generalization_job", "generalization_table", "write_generalization"]
+
+
+def generalization_job(ref: PolicyRef, objects: list[str], trials: int = 20,
+                       position_noise: float = 0.003, seed: int = 0, progress: bool = False,
+                       threads: int | None = None) -> dict[str, Any]:
+    """Evaluate one policy on every object, placed where the policy was trained to grasp.
+
+    Objects are names of ``envs.objects.OBJECT_NAMES`` or mesh/URDF paths.
+    """
+    position = load_policy(ref.data, ref.source)[1].positions[0]
+    conditions = [ConditionConfig(o, position=position) for o in objects]
+    return evaluate_conditions(ref, conditions, trials, position_noise, seed, progress, threads)
+
+
+def generalization_table(results: list[dict[str, Any]]) -> Table:
+    """Table I: rows are the objects, columns the policies, a last row of means."""
+    objects = [c["object"] for c in results[0]["conditions"]]
+    for r in results:
+        if [c["object"] for c in r["conditions"]] != objects:
+            raise ValueError(f"policy {r['policy']} was evaluated on other objects than "
+                             f"{results[0]['policy']}")
+    values = np.array([[c["success_rate"] for c in r["conditions"]] for r in results]).T
+    trials = len(results[0]["conditions"][0]["trials"])
+    return Table("Generalisation: success per object (seed 002 Table I)", "object", objects,
+                 [r["policy"] for r in results], values, trials).with_mean_row()
+
+
+def write_generalization(results: list[dict[str, Any]], out: Path) -> Table:
+    """Write ``generalization.{md,csv,png,json}`` (the JSON holds every trial) into ``out``."""
+    table = generalization_table(results)
+    table.write(out / "generalization")
+    table.heatmap(out / "generalization.png")
+    atomic_write_text(out / "generalization.json", json.dumps(results, indent=1))
+    return table

@@ -1,0 +1,133 @@
+"""Seed 002's test experiments: posture-error semantics, paired trials, tables, backends."""
+
+import csv
+import json
+
+import numpy as np
+import pytest
+
+from envs.agent import GraspAgent
+from envs.config import ConditionConfig, WorldConfig
+from envs.scripted import ScriptedGrasp
+from envs.world import GraspWorld
+from gps_cli.main import main
+from pipelines.evaluation import (
+    Table,
+    generalization_job,
+    generalization_table,
+    load_policy_ref,
+    robustness_job,
+    robustness_tables,
+)
+from pipelines.evaluation.robustness import posture_error
+from pipelines.sweep.backends import Job, JobError, LocalBackend, RayBackend, make_backend
+from pipelines.visuomotor.config import EvaluationConfig
+from pipelines.visuomotor.evaluate import evaluate_policy
+
+
+class ScriptedPolicy:
+    """The scripted IK grasp as a policy: it trusts the grasp posture it is given."""
+
+    def __init__(self, world):
+        self.world, self.controller = world, None
+
+    def act(self, x, obs, t, noise):
+        if t == 0:
+            self.controller = ScriptedGrasp(self.world)
+        return self.controller(t, x)
+
+
+def test_posture_error_moves_the_posture_not_the_object():
+    # A policy that follows the posture blindly holds the cube at no error and misses it at
+    # 3 cm: the error reaches the posture the policy sees, and the object stays put.
+    errors = [(0.0, 0.0, 0.0), posture_error("x", 3.0), posture_error("y", 3.0)]
+    world = GraspWorld(WorldConfig(), [ConditionConfig("cube", posture_error=e) for e in errors])
+    try:
+        results = evaluate_policy(ScriptedPolicy(world), GraspAgent(world, images=False),
+                                  EvaluationConfig(trials=2, position_noise=0.002), seed=3,
+                                  progress=False)
+        object_xy = [world.conditions[m].config.position for m in range(3)]
+        targets = [world.conditions[m].target for m in range(3)]
+    finally:
+        world.close()
+    assert [c["success_rate"] for c in results["conditions"]] == [1.0, 0.0, 0.0]
+    assert object_xy[0] == object_xy[1] == object_xy[2]
+    np.testing.assert_allclose(targets[1][0::3] - targets[0][0::3], 0.03, atol=1e-9)
+    np.testing.assert_allclose(targets[2][1::3] - targets[0][1::3], 0.03, atol=1e-9)
+    offsets = [[t["offset"] for t in c["trials"]] for c in results["conditions"]]
+    assert offsets[0] == offsets[1] == offsets[2]  # paired trials across errors
+    assert len({tuple(o) for o in offsets[0]}) == 2  # the placements do vary
+
+
+def test_posture_error_units_and_bad_axis():
+    assert posture_error("x", 1.0) == (0.01, 0.0, 0.0)
+    assert posture_error("y", 0.5) == (0.0, 0.005, 0.0)
+    assert posture_error("yaw", 90.0)[2] == pytest.approx(np.pi / 2)
+    with pytest.raises(ValueError, match="'z'"):
+        posture_error("z", 1.0)
+
+
+def test_table_mean_row_and_formats(tmp_path):
+    table = Table("t", "object", ["a", "b"], ["p", "q"], np.array([[1.0, 0.2], [0.6, 0.4]]),
+                  trials=5).with_mean_row()
+    np.testing.assert_allclose(table.values[-1], [0.8, 0.3])
+    md = table.markdown()
+    assert "| a | 5/5 | 1/5 |" in md and "| **mean** | 80 % | 30 % |" in md
+    table.write(tmp_path / "t")
+    rows = list(csv.reader((tmp_path / "t.csv").open()))
+    assert rows[0] == ["object", "p", "q"] and rows[-1] == ["mean", "0.8000", "0.3000"]
+
+
+def test_generalization_cli_writes_tables_that_match_the_trials(tiny_run, tmp_path):
+    out = tmp_path / "eval"
+    assert main(["eval", "generalization", str(tiny_run), str(tiny_run), "--objects",
+                 "cylinder", "cube", "--trials", "2", "--out", str(out)]) == 0
+    results = json.loads((out / "generalization.json").read_text())
+    assert [c["object"] for c in results[0]["conditions"]] == ["cylinder", "cube"]
+    rows = list(csv.reader((out / "generalization.csv").open()))
+    assert rows[0] == ["object", "cylinder", "cylinder"]  # policy labels: training objects
+    for i in range(2):
+        trials = results[0]["conditions"][i]["trials"]
+        assert float(rows[1 + i][1]) == pytest.approx(np.mean([t["success"] for t in trials]))
+    assert results[0]["conditions"] == results[1]["conditions"]  # same seed, same outcome
+    assert (out / "generalization.png").stat().st_size > 1000
+
+
+def test_backends_give_identical_results(tiny_run):
+    ref = load_policy_ref(tiny_run)
+    jobs = [Job(f"g{s}", generalization_job, {"ref": ref, "objects": ["sphere"], "trials": 2,
+                                               "seed": s, "threads": 1}) for s in (0, 1)]
+    local = LocalBackend(1).run(jobs)
+    spawned = LocalBackend(2).run(jobs)
+    assert local == spawned
+    assert local[0]["conditions"][0]["trials"] != local[1]["conditions"][0]["trials"]
+    table = generalization_table(local)
+    assert table.values.shape == (2, 2)
+
+
+def test_ray_backend_runs_a_tiny_robustness_sweep(tiny_run):
+    pytest.importorskip("ray")
+    ref = load_policy_ref(tiny_run)
+    jobs = [Job(axis, robustness_job, {"ref": ref, "objects": ["cube"], "axis": axis,
+                                       "offsets": [0.0, 1.0], "trials": 1, "threads": 1})
+            for axis in ("x", "yaw")]
+    ray_results = RayBackend(workers=1).run(jobs)
+    assert ray_results == LocalBackend(1).run(jobs)
+    tables = robustness_tables(ray_results)
+    assert set(tables) == {"x", "yaw"}
+    assert tables["yaw"].columns == ["cylinder @ 0 deg", "cylinder @ 1 deg"]
+    assert ray_results[1]["conditions"][1]["posture_error"][2] == pytest.approx(np.radians(1))
+
+
+def test_a_failing_job_is_named_and_bad_backends_are_refused():
+    with pytest.raises(JobError, match="job broken"):
+        LocalBackend(1).run([Job("broken", generalization_job, {"ref": None, "objects": []})])
+    with pytest.raises(ValueError, match="'slurm'"):
+        make_backend("slurm")
+    with pytest.raises(ValueError, match="workers"):
+        make_backend("local", workers=0)
+
+
+def test_eval_names_a_directory_without_a_policy(tmp_path):
+    with pytest.raises(FileNotFoundError, match="policy.pt"):
+        main(["eval", "generalization", str(tmp_path)])
