@@ -15,6 +15,7 @@ _COMMANDS: dict[str, tuple[str, str]] = {
     "train": ("gps_cli.train", "train a visuomotor MDGPS policy from a run config"),
     "eval": ("gps_cli.eval", "seed 002's generalisation (Table I) and robustness (Table II) tests"),
     "rollout": ("gps_cli.rollout", "run a trained policy once, optionally to a video"),
+    "sweep": ("gps_cli.sweep", "train many runs and evaluate them (local processes or Ray)"),
     "bench": ("gps_cli.bench", "speed benchmarks (env, core); one JSON object with --json"),
     "pretrain": ("gps_cli.pretrain", "generate the distance-regressor data set and pretrain the conv layers"),  # noqa: E501
 }

@@ -39,3 +39,9 @@ def tiny_run(tmp_path_factory):
     out = tmp_path_factory.mktemp("tiny") / "run"
     train(_tiny_config(), out, progress=False)
     return out
+
+
+@pytest.fixture(scope="session")
+def tiny_overrides():
+    """The ``key=value`` overrides of ``quickstart`` that make a run take seconds."""
+    return list(TINY)

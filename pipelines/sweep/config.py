@@ -1,0 +1,80 @@
+"""The sweep file: which runs to train, with which seeds, and which experiments to run."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from envs.objects import OBJECT_NAMES
+from pipelines.evaluation.robustness import AXES, DEFAULT_OFFSETS
+
+__all__ = ["GeneralizationConfig", "RobustnessConfig", "SweepConfig"]
+
+
+@dataclass(frozen=True)
+class GeneralizationConfig:
+    """Seed 002 Table I: every run's policy on every object."""
+
+    objects: tuple[str, ...] = OBJECT_NAMES
+    """Test objects: names or mesh/URDF paths (default: the three primitives and the three
+    novel objects)."""
+    trials: int = 20
+    """Rollouts per policy and object (seed: 20)."""
+    position_noise: float = 0.003
+    """Std of each trial's placement jitter, metres."""
+
+
+@dataclass(frozen=True)
+class RobustnessConfig:
+    """Seed 002 Table II: policies under grasp-posture errors."""
+
+    runs: tuple[str, ...] | None = None
+    """Which runs (config names) to test; None: all (the seed tested its best two)."""
+    objects: tuple[str, ...] = OBJECT_NAMES
+    """Test objects."""
+    axes: tuple[str, ...] = ("x",)
+    """Error axes: ``x``, ``y`` (cm) and ``yaw`` (degrees)."""
+    offsets_cm: tuple[float, ...] = DEFAULT_OFFSETS["x"]
+    """Errors along x and y, centimetres (seed: 0.5, 1.0, 1.5)."""
+    offsets_deg: tuple[float, ...] = DEFAULT_OFFSETS["yaw"]
+    """Errors in yaw, degrees."""
+    trials: int = 5
+    """Rollouts per test (seed: 5)."""
+    position_noise: float = 0.003
+    """Std of each trial's placement jitter, metres."""
+
+    def __post_init__(self) -> None:
+        bad = [a for a in self.axes if a not in AXES]
+        if bad:
+            raise ValueError(f"robustness.axes: unknown axis {bad[0]!r}; expected {sorted(AXES)}")
+
+    def offsets(self, axis: str) -> list[float]:
+        """The offsets of ``axis`` in its unit."""
+        return list(self.offsets_deg if axis == "yaw" else self.offsets_cm)
+
+
+@dataclass(frozen=True)
+class SweepConfig:
+    """Runs (shipped config names or YAML paths) × seeds, then the two experiments."""
+
+    runs: tuple[str, ...] = ("cylinder", "cube", "sphere", "cylinder_cube", "sphere_cylinder",
+                             "sphere_cube", "sphere_cylinder_cube")
+    """Training configs, by shipped name or path (default: seed 002's seven policies)."""
+    seeds: tuple[int, ...] = (0,)
+    """Every run is trained once per seed."""
+    set: tuple[str, ...] = ()
+    """``key=value`` overrides applied to every run (as ``gps train --set``)."""
+    generalization: GeneralizationConfig | None = field(default_factory=GeneralizationConfig)
+    """Table I; None skips it."""
+    robustness: RobustnessConfig | None = field(default_factory=RobustnessConfig)
+    """Table II; None skips it."""
+
+    def __post_init__(self) -> None:
+        if not self.runs:
+            raise ValueError("runs must name at least one training config")
+        if not self.seeds:
+            raise ValueError("seeds must hold at least one seed")
+        if self.robustness is not None and self.robustness.runs is not None:
+            unknown = [r for r in self.robustness.runs if r not in self.runs]
+            if unknown:
+                raise ValueError(f"robustness.runs: {unknown[0]!r} is not one of runs "
+                                 f"{list(self.runs)}")
