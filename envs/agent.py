@@ -39,7 +39,7 @@ class GraspAgent:
         self.images = images
         self.placement_noise = placement_noise
         self.nominal_conditions = [c.config for c in world.conditions]
-        """The conditions as the world was built with them; :meth:`place` offsets from these."""
+        """The world's conditions when this agent was made; :meth:`place` offsets from these."""
         cam = world.config.camera
         self.image_shape = (3, cam.height, cam.width)
         self.dX = GraspWorld.dX

@@ -8,7 +8,7 @@ import numpy as np
 
 from gps.sample import Sample
 
-__all__ = ["Agent", "Policy"]
+__all__ = ["Agent", "BatchAgent", "Policy", "sample_all"]
 
 
 @runtime_checkable
@@ -54,3 +54,33 @@ class Agent(Protocol):
             The rollout, with the agent's outcome flag set.
         """
         ...
+
+
+@runtime_checkable
+class BatchAgent(Agent, Protocol):
+    """An agent that can roll out many requests at once (e.g. in parallel workers)."""
+
+    def sample_batch(self, requests: list[tuple[Policy, int]], seeds: list[int],
+                     noisy: bool = True) -> list[Sample]:
+        """Roll out ``policy`` from ``condition`` for each ``(policy, condition)`` request.
+
+        Request ``i`` draws its noise from ``np.random.default_rng(seeds[i])``, so the
+        samples equal those of :func:`sample_all` on a plain agent, however the batch is
+        split across workers.
+        """
+        ...
+
+
+def sample_all(agent: Agent, requests: list[tuple[Policy, int]], seeds: list[int],
+               noisy: bool = True) -> list[Sample]:
+    """The samples of ``requests``, one generator per request seeded by ``seeds``.
+
+    Uses the agent's ``sample_batch`` when it has one (parallel sampling), else samples the
+    requests one by one in order; both give the same samples.
+    """
+    if len(requests) != len(seeds):
+        raise ValueError(f"{len(requests)} requests but {len(seeds)} seeds")
+    if isinstance(agent, BatchAgent):
+        return agent.sample_batch(requests, seeds, noisy)
+    return [agent.sample(policy, m, np.random.default_rng(seed), noisy)
+            for (policy, m), seed in zip(requests, seeds, strict=True)]

@@ -10,7 +10,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from gps.agent import Agent, Policy
+from gps.agent import Agent, Policy, sample_all
 from gps.algorithms.config import AlgorithmConfig
 from gps.controllers.linear_gaussian import LinearGaussianController
 from gps.cost.base import Cost
@@ -116,7 +116,7 @@ class GPSAlgorithm:
         M = self.agent.conditions
         self.last_timings = {}
         with self._timed("sampling"):
-            samples = [self._collect(m) for m in range(M)]
+            samples = self._collect()
         with self._timed("dynamics"):
             fits = [self._fit_condition(m, samples[m]) for m in range(M)]
         with self._timed("policy_linearization"):
@@ -177,10 +177,18 @@ class GPSAlgorithm:
              ConditionFit(LinearGaussianDynamics(**p["dynamics"]), QuadraticCost(**p["cost"])))
             for p in state["previous"]]
 
-    def _collect(self, m: int) -> SampleList:
-        policy = self._sampling_policy(m)
-        return SampleList([self.agent.sample(policy, m, self.rng)
-                           for _ in range(self.config.samples_per_condition)])
+    def _collect(self) -> list[SampleList]:
+        """``samples_per_condition`` rollouts of every condition's sampling policy.
+
+        Each rollout gets its own generator, seeded from the algorithm's, so a parallel
+        agent (:class:`gps.agent.BatchAgent`) returns the samples a serial one would.
+        """
+        n, M = self.config.samples_per_condition, self.agent.conditions
+        policies = [self._sampling_policy(m) for m in range(M)]
+        requests = [(policies[m], m) for m in range(M) for _ in range(n)]
+        seeds = self.rng.integers(0, 2**63, size=len(requests)).tolist()
+        samples = sample_all(self.agent, requests, seeds)
+        return [SampleList(samples[m * n:(m + 1) * n]) for m in range(M)]
 
     def _fit_condition(self, m: int, samples: SampleList) -> ConditionFit:
         prior = self.dynamics_priors[m]

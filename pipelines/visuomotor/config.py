@@ -120,6 +120,11 @@ class RunConfig:
     by ``evaluation.position_noise``."""
     seed: int = 0
     """Seed of everything random in the run."""
+    sampling_workers: int = 1
+    """Worker replicas of the world that roll out each iteration's samples in parallel
+    (1: in the training process). The samples do not depend on it."""
+    sampling_pool: str = "local"
+    """Where the sampling workers run: ``local`` processes or ``ray`` actors."""
     torch_threads: int = 0
     """Threads of torch's CPU kernels (0: torch's default, the core count). One thread per
     process is faster when other jobs share the cores (a 2-thread CNN step slowed ~5× there)."""
@@ -147,6 +152,10 @@ class RunConfig:
             raise ValueError("objects must name at least one training object")
         if not self.positions:
             raise ValueError("positions must hold at least one (x, y)")
+        if self.sampling_workers < 1:
+            raise ValueError(f"sampling_workers must be >= 1, got {self.sampling_workers}")
+        if self.sampling_pool not in ("local", "ray"):
+            raise ValueError(f"sampling_pool must be 'local' or 'ray', got {self.sampling_pool!r}")
         if self.placement_noise < 0:
             raise ValueError(f"placement_noise must be >= 0, got {self.placement_noise}")
         if self.torch_threads < 0:

@@ -29,6 +29,7 @@ from torch import nn
 from tqdm import tqdm
 
 from envs.agent import GraspAgent
+from envs.parallel import ParallelGraspAgent
 from envs.world import GraspWorld
 from gps.algorithms import make_algorithm
 from gps.controllers.initializers import init_lqr
@@ -43,7 +44,7 @@ from pipelines.visuomotor.evaluate import evaluate_policy
 from pipelines.visuomotor.plots import plot_learning_curve
 from pipelines.visuomotor.policy import FlatCNN, save_policy
 
-__all__ = ["build_cost", "train"]
+__all__ = ["build_cost", "make_agents", "train"]
 
 
 def build_cost(config: RunConfig) -> SumCost:
@@ -53,7 +54,7 @@ def build_cost(config: RunConfig) -> SumCost:
 
 
 class _ProgressAgent:
-    """Wraps an agent to advance a progress bar after every rollout."""
+    """Wraps an agent to advance a progress bar after every rollout (or batch of them)."""
 
     def __init__(self, agent: GraspAgent, bar: tqdm):
         self.agent, self.bar = agent, bar
@@ -64,6 +65,24 @@ class _ProgressAgent:
         sample = self.agent.sample(policy, condition, rng, noisy)
         self.bar.update(1)
         return sample
+
+    def sample_batch(self, requests, seeds, noisy=True):  # type: ignore[no-untyped-def]
+        if not isinstance(self.agent, ParallelGraspAgent):
+            return [self.sample(p, m, np.random.default_rng(s), noisy)
+                    for (p, m), s in zip(requests, seeds, strict=True)]
+        samples = self.agent.sample_batch(requests, seeds, noisy)
+        self.bar.update(len(samples))
+        return samples
+
+
+def make_agents(config: RunConfig, world: GraspWorld) -> tuple[GraspAgent, GraspAgent]:
+    """The run's state-only (stage 1) and image (stage 2) agents, parallel if configured."""
+    def agent(images: bool) -> GraspAgent:
+        if config.sampling_workers > 1:
+            return ParallelGraspAgent(world, images, config.placement_noise,
+                                      config.sampling_workers, config.sampling_pool)
+        return GraspAgent(world, images, config.placement_noise)
+    return agent(False), agent(True)
 
 
 def _network_factory(config: RunConfig):  # type: ignore[no-untyped-def]
@@ -114,8 +133,7 @@ def _train(config: RunConfig, out: Path, resume: bool, progress: bool) -> Path:
     cost = build_cost(config)
     M = len(world.conditions)
     T, dU = config.world.episode_steps, GraspWorld.dU
-    state_agent = GraspAgent(world, images=False, placement_noise=config.placement_noise)
-    image_agent = GraspAgent(world, images=True, placement_noise=config.placement_noise)
+    state_agent, image_agent = make_agents(config, world)
     initial = [init_lqr(world.reset(m), T, dU, config.init) for m in range(M)]
 
     n_image = config.policy.network.image_numbers
@@ -181,6 +199,8 @@ def _train(config: RunConfig, out: Path, resume: bool, progress: bool) -> Path:
                                               "algorithm": algorithm.state_dict()})
             bar.set_postfix(success=f"{np.mean(info.success_rate):.2f}")
         bar.close()
+        if isinstance(agent, ParallelGraspAgent):
+            agent.close()
         controllers = algorithm.controllers
         priors = algorithm.dynamics_priors
 

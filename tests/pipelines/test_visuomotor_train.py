@@ -67,3 +67,16 @@ def test_config_errors_name_the_key_and_file():
         load_run_config("quickstart", ["stage1.algorithm=badmmm"])
     with pytest.raises(ConfigError, match="samples_per_iteration"):
         load_run_config("quickstart", ["stage2.samples_per_iteration=-4"])
+
+
+def test_parallel_sampling_workers_train_the_same_policy(tmp_path, tiny_run, tiny_config):
+    parallel = train(tiny_config("sampling_workers=2"), tmp_path / "parallel", progress=False)
+    a = torch.load(tiny_run / "policy.pt", weights_only=True)["policy"]["network"]
+    b = torch.load(parallel, weights_only=True)["policy"]["network"]
+    for key in a:
+        torch.testing.assert_close(a[key], b[key], rtol=0, atol=0, msg=key)
+    metrics = [json.loads(line) for line in (tmp_path / "parallel" / "metrics.jsonl")
+               .read_text().splitlines()]
+    reference = [json.loads(line) for line in (tiny_run / "metrics.jsonl").read_text()
+                 .splitlines()]
+    assert [m["cost"] for m in metrics] == [m["cost"] for m in reference]
