@@ -1,10 +1,13 @@
 """``BaxterGrasp-v0``: the grasping world as a Gymnasium environment (for model-free baselines).
 
-Observation: ``{"image": (H, W, 3) uint8, "state": (32,) float64}``; action: the 7 right-arm
-torques within the URDF effort limits (added on top of gravity compensation). Reward is the
-negative of seed 002 eq. (1) without the grasp term at every step; on the last step the
-episode ends, the gripper closes and the arm retracts, ``info["success"]`` reports the grasp and
-the reward adds ``-w_g·C_grasp`` (C_grasp = −10 success, +1 failure).
+Observation: ``{"image": (H, W, 3) uint8, "state": (32,) float64}``, or with
+``observation="state"`` the flat float32 ``[state (32) | grasp posture (9)]`` the GPS policy
+gets besides the image (no camera frame is rendered: the state-only variant the model-free
+baselines train on); action: the 7 right-arm torques within the URDF effort limits (added on
+top of gravity compensation). Reward is the negative of seed 002 eq. (1) without the grasp
+term at every step; on the last step the episode ends, the gripper closes and the arm
+retracts, ``info["success"]`` reports the grasp and the reward adds ``-w_g·C_grasp``
+(C_grasp = −10 success, +1 failure).
 """
 
 from __future__ import annotations
@@ -21,7 +24,7 @@ from envs.world import STATE_SLICES, GraspWorld
 __all__ = ["BaxterGraspEnv"]
 
 
-class BaxterGraspEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
+class BaxterGraspEnv(gym.Env[Any, np.ndarray]):
     """One-object grasping task with the seed's 100-step torque episodes.
 
     Args:
@@ -33,6 +36,7 @@ class BaxterGraspEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
             (0 keeps the nominal condition), metres.
         world: Further world parameters (a :class:`~envs.config.WorldConfig`).
         cost_weights: ``(w_l2, w_log, alpha, w_u, w_g)`` of seed 002 eq. (1)-(2).
+        observation: ``dict`` (image and state) or ``state`` (state and grasp posture).
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 40}
@@ -42,7 +46,10 @@ class BaxterGraspEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
                  world: WorldConfig | None = None,
                  cost_weights: tuple[float, float, float, float, float] = (
                      1.0, 1.0, 1e-5, 1e-3, 1.0),
-                 render_mode: str | None = "rgb_array"):
+                 render_mode: str | None = "rgb_array", observation: str = "dict"):
+        if observation not in ("dict", "state"):
+            raise ValueError(f"observation must be 'dict' or 'state', got {observation!r}")
+        self._observation = observation
         base = world or WorldConfig()
         cam = dataclasses.replace(base.camera, width=image_size, height=image_size)
         self._config = dataclasses.replace(base, camera=cam)
@@ -53,16 +60,21 @@ class BaxterGraspEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
         self.cost_weights = cost_weights
         effort = self.world.robot.effort.astype(np.float32)
         self.action_space = gym.spaces.Box(-effort, effort, dtype=np.float32)
-        self.observation_space = gym.spaces.Dict({
+        self.observation_space: gym.Space = gym.spaces.Dict({
             "image": gym.spaces.Box(0, 255, (image_size, image_size, 3), dtype=np.uint8),
             "state": gym.spaces.Box(-np.inf, np.inf, (GraspWorld.dX,), dtype=np.float64),
         })
+        if observation == "state":
+            self.observation_space = gym.spaces.Box(-np.inf, np.inf, (GraspWorld.dX + 9,),
+                                                    dtype=np.float32)
 
-    def _obs(self, x: np.ndarray) -> dict[str, np.ndarray]:
+    def _obs(self, x: np.ndarray) -> Any:
+        if self._observation == "state":
+            return np.concatenate([x, self.world.target_points]).astype(np.float32)
         return {"image": self.world.render(), "state": x}
 
     def reset(self, *, seed: int | None = None,
-              options: dict[str, Any] | None = None) -> tuple[dict[str, np.ndarray], dict]:
+              options: dict[str, Any] | None = None) -> tuple[Any, dict]:
         """Reset to the nominal condition (with optional placement noise)."""
         super().reset(seed=seed)
         if self._position_noise > 0:
@@ -73,7 +85,7 @@ class BaxterGraspEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
         x = self.world.reset(0)
         return self._obs(x), {"target_points": self.world.target_points.copy()}
 
-    def step(self, action: np.ndarray) -> tuple[dict[str, np.ndarray], float, bool, bool, dict]:
+    def step(self, action: np.ndarray) -> tuple[Any, float, bool, bool, dict]:
         """One 40 Hz control step; the last one also closes the gripper and retracts."""
         w_l2, w_log, alpha, w_u, w_g = self.cost_weights
         u = np.asarray(action, dtype=np.float64)

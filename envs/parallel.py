@@ -104,8 +104,9 @@ class ParallelGraspAgent(GraspAgent):
         """Roll the requests out in the workers; the samples of a serial agent, in order."""
         items = [(policy, m, int(seed)) for (policy, m), seed in zip(requests, seeds,
                                                                      strict=True)]
-        size = math.ceil(len(items) / self.workers) if items else 1
-        blocks = [items[i:i + size] for i in range(0, len(items), size)]
+        size = max(1, math.ceil(len(items) / self.workers))
+        # an empty batch still starts the workers (so a caller can start them untimed)
+        blocks = [items[i:i + size] for i in range(0, len(items), size)] or [[]]
         if self.pool_name == "local":
             if self._pool is None:
                 ctx = multiprocessing.get_context("spawn")
@@ -125,7 +126,7 @@ class ParallelGraspAgent(GraspAgent):
                                for a, b in zip(self._actors, blocks, strict=False)])
         # the workers render side by side: their summed time over the worker count is the
         # share of this batch's wall time that went to rendering
-        self.render_seconds += sum(r[1] for r in results) / len(results)
+        self.render_seconds += sum(r[1] for r in results) / max(1, len(results))
         return [s for r in results for s in r[0]]
 
     def close(self) -> None:

@@ -1,21 +1,41 @@
-"""``gps bench [env|core|all] [--json]``: speed benchmarks, reported as ratios from one run."""
+"""``gps bench [env|core|train|all] [--json]``: speed benchmarks, as ratios from one run."""
 
 from __future__ import annotations
 
 import argparse
 import json
+from pathlib import Path
 
 __all__ = ["add_arguments", "run"]
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Options of ``gps bench``."""
-    parser.add_argument("part", nargs="?", default="all", choices=["env", "core", "all"],
-                        help="which benchmark to run (default: all)")
+    parser.add_argument("part", nargs="?", default="all",
+                        choices=["env", "core", "train", "all", "efficiency"],
+                        help="which benchmark to run (default: all = env, core, train; "
+                             "efficiency trains GPS, PPO and SAC and takes long)")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     parser.add_argument("--image-size", type=int, default=64, help="camera resolution (env)")
     parser.add_argument("--full-meshes", action="store_true",
                         help="also time a frame with Baxter's full DAE meshes (env; slow)")
+    parser.add_argument("--config", help="run config (train: default sphere_cylinder_cube; "
+                                          "efficiency: default cylinder)")
+    parser.add_argument("--workers", type=int, nargs="+", default=[1, 2],
+                        help="sampling-worker counts to time the iteration with (train)")
+    parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                        help="override a value of the run config (train, efficiency)")
+    eff = parser.add_argument_group("efficiency")
+    eff.add_argument("--budget-multiplier", type=float, default=10.0,
+                     help="baselines get this many times GPS's environment steps (default 10)")
+    eff.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
+    eff.add_argument("--algos", nargs="+", default=["ppo", "sac"], choices=["ppo", "sac"])
+    eff.add_argument("--gps-runs", type=Path, nargs="+",
+                     help="finished GPS runs, one per seed (default: train them)")
+    eff.add_argument("--window", type=int, default=5000,
+                     help="baseline steps per point of the success curve")
+    eff.add_argument("--jobs", type=int, default=2, help="trainings run side by side")
+    eff.add_argument("--out", type=Path, default=Path("runs/efficiency"))
 
 
 def run(args: argparse.Namespace) -> int:
@@ -29,6 +49,18 @@ def run(args: argparse.Namespace) -> int:
         from gps_cli.bench_core import run_core
 
         result["core"] = run_core()
+    if args.part in ("train", "all"):
+        from gps_cli.bench_train import run_train
+
+        result["train"] = run_train(args.config or "sphere_cylinder_cube", tuple(args.workers),
+                                    tuple(args.set))
+    if args.part == "efficiency":
+        from pipelines.baselines import run_efficiency
+        from pipelines.sweep.backends import make_backend
+
+        result["efficiency"] = run_efficiency(
+            args.config or "cylinder", args.seeds, args.algos, args.budget_multiplier, args.out,
+            make_backend("local", args.jobs), args.gps_runs, args.window, tuple(args.set))
     out = result[args.part] if args.part != "all" else result
     if args.json:
         print(json.dumps(out))

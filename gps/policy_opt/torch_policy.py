@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import copy
 import dataclasses
+import time
 from collections.abc import Callable, Sequence
 from typing import Any
 
@@ -147,6 +148,9 @@ class TorchPolicyOpt:
         """Validation losses of the latest ``update`` (empty without a validation split)."""
         self.steps_taken = 0
         """Adam steps of the latest ``update`` (fewer than ``iterations`` if it stopped)."""
+        self.last_timings: dict[str, float] = {}
+        """Seconds of the latest ``update``: ``prepare`` (normalisation, tensors) and
+        ``adam`` (the loop of Adam steps) — for the data-pipeline benchmark."""
 
     @property
     def policy(self) -> TorchPolicy:
@@ -166,6 +170,7 @@ class TorchPolicyOpt:
         lowest one are restored at the end, and training stops after ``patience`` steps
         without improvement (early stopping, seed 000 §2.3).
         """
+        start = time.perf_counter()
         policy = self._policy
         N, T, dO = obs.shape
         dU = policy.dU
@@ -204,6 +209,7 @@ class TorchPolicyOpt:
         steps = tqdm(range(self.config.iterations), desc="S-step", unit="step", leave=False,
                      disable=not self.config.progress)
         self.steps_taken = 0
+        loop_start = time.perf_counter()
         for step in steps:
             idx = train[torch.randint(train.numel(), (batch,), generator=self._generator)]
             diff = policy.network(inputs[idx]) - targets[idx]
@@ -223,6 +229,8 @@ class TorchPolicyOpt:
             self.validation_losses = stopper.losses
         policy.network.eval()
         self.last_loss = float(np.mean(losses[-100:]))
+        end = time.perf_counter()
+        self.last_timings = {"prepare": loop_start - start, "adam": end - loop_start}
 
     def state_dict(self) -> dict[str, Any]:
         """Policy, Adam state, batch-order generator and normalisation flag (checkpoints)."""

@@ -44,7 +44,7 @@ from pipelines.visuomotor.evaluate import evaluate_policy
 from pipelines.visuomotor.plots import plot_learning_curve
 from pipelines.visuomotor.policy import FlatCNN, save_policy
 
-__all__ = ["build_cost", "make_agents", "train"]
+__all__ = ["build_cost", "make_agents", "make_policy_opt", "train"]
 
 
 def build_cost(config: RunConfig) -> SumCost:
@@ -100,6 +100,24 @@ def _network_factory(config: RunConfig):  # type: ignore[no-untyped-def]
     return factory
 
 
+def make_policy_opt(config: RunConfig, dO: int, progress: bool = False) -> TorchPolicyOpt:
+    """The S-step optimiser of the CNN policy (conv layers from the distance regressor).
+
+    Raises:
+        ValueError: The policy's image size is not the (square) camera resolution.
+    """
+    n_image = config.policy.network.image_numbers
+    if config.policy.network.image_size != config.world.camera.width or \
+            config.world.camera.width != config.world.camera.height:
+        raise ValueError("policy.network.image_size must equal the (square) camera resolution")
+    opt_config = TorchPolicyOptConfig(iterations=config.policy.iterations,
+                                      batch_size=config.policy.batch_size,
+                                      learning_rate=config.policy.learning_rate,
+                                      excluded_obs_indices=tuple(range(n_image)),
+                                      seed=config.seed, progress=progress)
+    return TorchPolicyOpt(opt_config, dO, GraspWorld.dU, _network_factory(config))
+
+
 def train(config: RunConfig, out: Path, resume: bool = False, progress: bool = True) -> Path:
     """Run the whole pipeline into the run directory ``out``; returns the policy's path.
 
@@ -136,16 +154,7 @@ def _train(config: RunConfig, out: Path, resume: bool, progress: bool) -> Path:
     state_agent, image_agent = make_agents(config, world)
     initial = [init_lqr(world.reset(m), T, dU, config.init) for m in range(M)]
 
-    n_image = config.policy.network.image_numbers
-    if config.policy.network.image_size != config.world.camera.width or \
-            config.world.camera.width != config.world.camera.height:
-        raise ValueError("policy.network.image_size must equal the (square) camera resolution")
-    opt_config = TorchPolicyOptConfig(iterations=config.policy.iterations,
-                                      batch_size=config.policy.batch_size,
-                                      learning_rate=config.policy.learning_rate,
-                                      excluded_obs_indices=tuple(range(n_image)),
-                                      seed=config.seed, progress=progress)
-    policy_opt = TorchPolicyOpt(opt_config, image_agent.dO, dU, _network_factory(config))
+    policy_opt = make_policy_opt(config, image_agent.dO, progress)
 
     stages = [("stage1", config.stage1, state_agent), ("stage2", config.stage2, image_agent)]
     records: list[dict[str, Any]] = []

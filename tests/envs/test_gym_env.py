@@ -19,3 +19,14 @@ def test_gym_env_passes_the_checker_and_reports_success():
     assert steps == 100
     assert info["success"] is False  # zero torque never reaches the object
     env.close()
+
+
+def test_state_only_variant_is_the_gps_state_and_posture():
+    env = gym.make("BaxterGrasp-v0", object="cube", observation="state")
+    check_env(env.unwrapped, skip_render_check=True)
+    obs, info = env.reset(seed=0)
+    world = env.unwrapped.world
+    assert obs.shape == (41,) and obs.dtype == np.float32
+    np.testing.assert_allclose(obs[:32], world.state(), atol=1e-6)
+    np.testing.assert_allclose(obs[32:], info["target_points"], atol=1e-6)
+    env.close()

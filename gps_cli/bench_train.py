@@ -1,0 +1,128 @@
+"""``gps bench train``: one MDGPS iteration of a real run config, phase by phase.
+
+The iteration timed is MDGPS iteration 1 from the config's initial controllers (iteration 0
+trains the policy twice, once to make its first linearisation meaningful, so it is not the
+steady state); it runs once per sampling-worker count from the same algorithm state, so
+every count does the same work. Beside it, the S-step's throughput (images/s over the whole
+update, data preparation included) is compared with the bare forward + backward + Adam step
+of the same network on one fixed batch, in the same process: the ratio says whether the data
+pipeline starves the network.
+"""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+import time
+from typing import Any
+
+import numpy as np
+import torch
+from threadpoolctl import threadpool_limits
+
+__all__ = ["run_train"]
+
+PHASES = ("sampling", "rendering", "dynamics", "policy_linearization", "traj_opt",
+          "policy_training")
+
+
+def _bare_images_per_s(network: torch.nn.Module, inputs: torch.Tensor, batch: int,
+                       steps: int = 60) -> float:
+    """Forward + backward + Adam on one fixed batch: the network's own speed."""
+    net = copy.deepcopy(network).train()
+    optimizer = torch.optim.Adam(net.parameters(), lr=1e-3)
+    x = inputs[:batch].clone()
+    prec = torch.eye(7).expand(batch, 7, 7)
+    target = torch.zeros(batch, 7)
+
+    def step() -> None:
+        diff = net(x) - target
+        loss = torch.einsum("bi,bij,bj->", diff, prec, diff) / (2 * batch)
+        optimizer.zero_grad()
+        loss.backward()
+        optimizer.step()
+
+    for _ in range(5):
+        step()
+    start = time.perf_counter()
+    for _ in range(steps):
+        step()
+    return steps * batch / (time.perf_counter() - start)
+
+
+def run_train(config_name: str = "sphere_cylinder_cube", workers: tuple[int, ...] = (1, 2),
+              overrides: tuple[str, ...] = ()) -> dict[str, Any]:
+    """Time MDGPS iteration 1 of ``config_name`` with each sampling-worker count.
+
+    Returns:
+        ``phases_s`` and ``phase_share`` (the first worker count), ``iteration_s`` per
+        worker count and ``parallel_speedup`` (iteration and sampling, last count vs first),
+        ``s_step_images_per_s``, ``bare_images_per_s`` and their ratio.
+    """
+    from envs.world import GraspWorld
+    from gps.algorithms import make_algorithm
+    from gps.controllers.initializers import init_lqr
+    from gps_cli.train import load_run_config
+    from pipelines.visuomotor.train import build_cost, make_agents, make_policy_opt
+
+    config, _ = load_run_config(config_name, list(overrides))
+    if config.torch_threads > 0:
+        torch.set_num_threads(config.torch_threads)
+    with threadpool_limits(limits=1, user_api="blas"):
+        world = GraspWorld(config.world, config.conditions())
+        cost = build_cost(config)
+        M, T = len(world.conditions), config.world.episode_steps
+        initial = [init_lqr(world.reset(m), T, GraspWorld.dU, config.init) for m in range(M)]
+        stage = config.stage2
+        alg_config = stage.algorithm_config(M, config.dynamics, config.seed + 1,
+                                            config.policy.policy_prior)
+        agents = {}
+        for n in workers:
+            agents[n] = make_agents(dataclasses.replace(config, sampling_workers=n), world)[1]
+        first = agents[workers[0]]
+        policy_opt = make_policy_opt(config, first.dO)
+        algorithm = make_algorithm(stage.algorithm, first, cost, alg_config, initial, policy_opt)
+        algorithm.iteration()  # iteration 0
+        state = algorithm.state_dict()
+        results: dict[str, Any] = {"config": config_name, "conditions": M,
+                                   "samples_per_iteration": stage.samples_per_iteration,
+                                   "torch_threads": torch.get_num_threads(),
+                                   "iteration_s": {}, "sampling_s": {}}
+        for n in workers:
+            agent = agents[n]
+            algorithm = make_algorithm(stage.algorithm, agent, cost, alg_config, initial,
+                                       policy_opt)
+            algorithm.load_state_dict(copy.deepcopy(state))
+            if n > 1:  # start the workers outside the timed iteration
+                agent.sample_batch([], [])
+            render_before = agent.render_seconds
+            start = time.perf_counter()
+            algorithm.iteration()
+            wall = time.perf_counter() - start
+            timings = dict(algorithm.last_timings)
+            timings["rendering"] = agent.render_seconds - render_before
+            timings["sampling"] -= timings["rendering"]
+            results["iteration_s"][str(n)] = round(wall, 2)
+            results["sampling_s"][str(n)] = round(timings["sampling"] + timings["rendering"], 2)
+            if n == workers[0]:
+                results["phases_s"] = {p: round(timings.get(p, 0.0), 2) for p in PHASES}
+                results["phase_share"] = {p: round(timings.get(p, 0.0) / wall, 3)
+                                          for p in PHASES}
+                s_step = policy_opt.last_timings
+                images = policy_opt.steps_taken * config.policy.batch_size
+                results["s_step_images_per_s"] = round(images / sum(s_step.values()), 1)
+                results["s_step_adam_images_per_s"] = round(images / s_step["adam"], 1)
+                results["s_step_prepare_s"] = round(s_step["prepare"], 2)
+            if hasattr(agent, "close"):
+                agent.close()
+        obs = np.random.default_rng(0).uniform(0, 1, (config.policy.batch_size, first.dO))
+        inputs = torch.as_tensor(obs, dtype=torch.float32)
+        bare = _bare_images_per_s(policy_opt.policy.network, inputs, config.policy.batch_size)
+        results["bare_images_per_s"] = round(bare, 1)
+        results["s_step_vs_bare"] = round(results["s_step_images_per_s"] / bare, 3)
+        lo, hi = str(workers[0]), str(workers[-1])
+        results["parallel_speedup"] = {
+            "iteration": round(results["iteration_s"][lo] / results["iteration_s"][hi], 3),
+            "sampling": round(results["sampling_s"][lo] / results["sampling_s"][hi], 3)}
+        world.close()
+    return results

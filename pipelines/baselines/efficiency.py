@@ -1,0 +1,254 @@
+"""GPS against PPO and SAC (stable-baselines3): grasp success versus environment steps.
+
+Both sides face the same task: ``BaxterGrasp-v0`` with the run config's object and
+placement, the same 3 mm placement jitter per episode, the same 100-step torque episodes and
+the same success check (close, retract, still held). The baselines get the state-only
+observation (the GPS state x and the grasp posture, no image) — the easier problem: GPS's
+final policy sees the image too — and seed 002's cost as reward.
+
+The curves count environment steps (policy steps of 1/40 s; the closing and retraction
+after each episode are the same for everyone and not counted). GPS's curve is the success
+of each iteration's rollouts, read from the run's ``metrics.jsonl``; a baseline's is the
+success of its training episodes in windows of ``window`` steps (stochastic actions, as the
+GPS rollouts are noisy too).
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from gps.utils.io import atomic_write_bytes, atomic_write_text
+
+__all__ = ["ALGORITHMS", "baseline_job", "gps_curve", "run_efficiency", "steps_to",
+           "write_efficiency"]
+
+ALGORITHMS = ("ppo", "sac")
+"""Baselines of stable-baselines3 the benchmark runs."""
+
+
+def gps_curve(run_dir: Path) -> list[tuple[int, float]]:
+    """``(environment steps so far, mean rollout success)`` after each GPS iteration."""
+    from gps_cli.train import load_run_config
+
+    config, _ = load_run_config(str(Path(run_dir) / "config.yaml"))
+    M, T = len(config.conditions()), config.world.episode_steps
+    stages = {"stage1": config.stage1, "stage2": config.stage2}
+    steps, curve = 0, []
+    for line in (Path(run_dir) / "metrics.jsonl").read_text().splitlines():
+        record = json.loads(line)
+        per_condition = max(1, stages[record["stage"]].samples_per_iteration // M)
+        steps += per_condition * M * T
+        curve.append((steps, float(np.mean(record["success"]))))
+    return curve
+
+
+def steps_to(curve: list[tuple[int, float]], level: float = 0.9) -> int | None:
+    """The first step count at which the curve reaches ``level`` (None: never)."""
+    return next((s for s, v in curve if v >= level), None)
+
+
+def baseline_job(algorithm: str, run_config: dict[str, Any], budget: int, seed: int,
+                 window: int = 5000, threads: int | None = 1) -> dict[str, Any]:
+    """Train one baseline for ``budget`` steps on the task of ``run_config`` (its first object).
+
+    stable-baselines3's defaults for both (PPO collects whole rollouts of 2048 steps, so its
+    budget rounds up to a multiple of that); actions are rescaled to [-1, 1] (the effort
+    limits), and PPO normalises observations and rewards (``VecNormalize``), as RL Zoo does
+    for continuous control.
+
+    Returns:
+        ``{"method", "seed", "curve": [(steps, success), ...], "episodes", "env_steps",
+        "wall_s"}``.
+    """
+    import time
+
+    import gymnasium as gym
+    import torch
+    from stable_baselines3 import PPO, SAC
+    from stable_baselines3.common.callbacks import BaseCallback
+    from stable_baselines3.common.monitor import Monitor
+    from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
+
+    from envs.gym_env import BaxterGraspEnv
+    from gps.utils.config import from_dict
+    from pipelines.visuomotor.config import RunConfig
+
+    if algorithm not in ALGORITHMS:
+        raise ValueError(f"unknown baseline {algorithm!r}; expected one of {ALGORITHMS}")
+    if threads:
+        torch.set_num_threads(threads)
+    config = from_dict(RunConfig, run_config)
+    eef, c = config.cost.eef, config.cost
+    weights = (eef.w_l2, eef.w_log, eef.alpha, c.action.w_u, c.grasp.w_g)
+
+    def make() -> gym.Env:
+        env = BaxterGraspEnv(config.objects[0], config.positions[0], world=config.world,
+                             position_noise=config.placement_noise, cost_weights=weights,
+                             observation="state", render_mode=None)
+        return Monitor(gym.wrappers.RescaleAction(env, -1.0, 1.0), info_keywords=("success",))
+
+    class Successes(BaseCallback):
+        """Success of the training episodes, averaged in windows of ``window`` steps."""
+
+        def __init__(self) -> None:
+            super().__init__()
+            self.window: list[bool] = []
+            self.curve: list[tuple[int, float]] = []
+            self.episodes = 0
+
+        def _on_step(self) -> bool:
+            for info in self.locals["infos"]:
+                if "episode" in info:
+                    self.window.append(bool(info["success"]))
+                    self.episodes += 1
+            if self.num_timesteps % window == 0 and self.window:
+                self.curve.append((self.num_timesteps, float(np.mean(self.window))))
+                self.window = []
+            return True
+
+    start = time.perf_counter()
+    venv = DummyVecEnv([make])
+    venv.seed(seed)
+    if algorithm == "ppo":
+        model = PPO("MlpPolicy", VecNormalize(venv, gamma=0.99), seed=seed, verbose=0,
+                    device="cpu")
+    else:
+        model = SAC("MlpPolicy", venv, seed=seed, verbose=0, device="cpu")
+    callback = Successes()
+    model.learn(total_timesteps=budget, callback=callback)
+    venv.close()
+    return {"method": algorithm.upper(), "seed": seed, "curve": callback.curve,
+            "episodes": callback.episodes, "env_steps": int(model.num_timesteps),
+            "wall_s": round(time.perf_counter() - start, 1)}
+
+
+def write_efficiency(results: list[dict[str, Any]], out: Path,
+                     level: float = 0.9) -> dict[str, Any]:
+    """Write ``efficiency.csv``, ``efficiency.png`` and ``efficiency.json``; return the summary.
+
+    The summary holds, per method, the steps each seed needed to reach ``level`` and the
+    ratio of each baseline's mean to GPS's (or the budget it never reached ``level`` within).
+    """
+    out.mkdir(parents=True, exist_ok=True)
+    buf = io.StringIO()
+    writer = csv.writer(buf, lineterminator="\n")
+    writer.writerow(["method", "seed", "env_steps", "success"])
+    for r in results:
+        for steps, value in r["curve"]:
+            writer.writerow([r["method"], r["seed"], steps, f"{value:.4f}"])
+    atomic_write_text(out / "efficiency.csv", buf.getvalue())
+
+    methods = list(dict.fromkeys(r["method"] for r in results))
+    summary: dict[str, Any] = {"level": level, "methods": {}}
+    for method in methods:
+        mine = [r for r in results if r["method"] == method]
+        reached = [steps_to(r["curve"], level) for r in mine]
+        budget = max(r["curve"][-1][0] if r["curve"] else 0 for r in mine)
+        summary["methods"][method] = {
+            "seeds": [r["seed"] for r in mine], "steps_to_level": reached,
+            "max_steps": budget, "final_success": [r["curve"][-1][1] if r["curve"] else None
+                                                   for r in mine]}
+    gps = [s for s in summary["methods"].get("GPS", {}).get("steps_to_level", []) if s]
+    for method, entry in summary["methods"].items():
+        if method == "GPS" or not gps:
+            continue
+        hits = [s for s in entry["steps_to_level"] if s is not None]
+        if len(hits) == len(entry["steps_to_level"]):
+            entry["ratio_to_gps"] = round(float(np.mean(hits)) / float(np.mean(gps)), 2)
+        else:
+            entry["ratio_to_gps"] = (f"{method} did not reach {level:.0%} within "
+                                     f"{entry['max_steps']} steps on "
+                                     f"{len(entry['steps_to_level']) - len(hits)} of "
+                                     f"{len(entry['steps_to_level'])} seeds")
+    atomic_write_text(out / "efficiency.json", json.dumps({"summary": summary,
+                                                           "runs": results}, indent=1))
+    _plot(results, methods, out / "efficiency.png", level)
+    return summary
+
+
+def _plot(results: list[dict[str, Any]], methods: list[str], path: Path, level: float) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6.4, 3.8))
+    for k, method in enumerate(methods):
+        color = f"C{k}"
+        mine = [r for r in results if r["method"] == method and r["curve"]]
+        for r in mine:
+            steps, values = zip(*r["curve"], strict=True)
+            ax.plot(steps, values, color=color, alpha=0.3, lw=1)
+        grid = np.unique(np.concatenate([[s for s, _ in r["curve"]] for r in mine]))
+        curves = np.array([np.interp(grid, *zip(*r["curve"], strict=True)) for r in mine])
+        ax.plot(grid, curves.mean(axis=0), color=color, lw=2,
+                label=f"{method} (mean of {len(mine)} seeds)")
+    ax.axhline(level, color="gray", ls=":", lw=1)
+    ax.set_xscale("log")
+    ax.set_xlabel("environment steps (log)")
+    ax.set_ylabel("grasp success of the rollouts")
+    ax.set_ylim(-0.05, 1.05)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=110)
+    plt.close(fig)
+    atomic_write_bytes(path, buf.getvalue())
+
+
+def run_efficiency(config_name: str, seeds: list[int], algorithms: list[str],
+                   multiplier: float, out: Path, backend: Any,
+                   gps_runs: list[Path] | None = None, window: int = 5000,
+                   overrides: tuple[str, ...] = ()) -> dict[str, Any]:
+    """Train (or read) GPS runs, then the baselines with ``multiplier`` × GPS's steps.
+
+    Everything is resumable: GPS runs resume their checkpoints, and each finished baseline
+    is kept in ``out/baselines/`` and not trained again.
+    """
+    from gps.utils.config import to_dict
+    from gps_cli.train import load_run_config
+    from pipelines.sweep.backends import Job
+    from pipelines.sweep.sweep import train_job
+
+    out.mkdir(parents=True, exist_ok=True)
+    configs = {s: load_run_config(config_name, list(overrides), s)[0] for s in seeds}
+    if gps_runs is None:
+        gps_runs = [out / "gps" / f"{Path(config_name).stem}-seed{s}" for s in seeds]
+        backend.run([Job(f"gps seed {s}", train_job, {"config": to_dict(configs[s]),
+                                                      "out": str(d)})
+                     for s, d in zip(seeds, gps_runs, strict=True)], desc="GPS training")
+    results: list[dict[str, Any]] = []
+    for s, run_dir in zip(seeds, gps_runs, strict=True):
+        results.append({"method": "GPS", "seed": s, "curve": gps_curve(run_dir),
+                        "run_dir": str(run_dir)})
+    budget = int(multiplier * max(r["curve"][-1][0] for r in results))
+    done_dir = out / "baselines"
+    done_dir.mkdir(exist_ok=True)
+    jobs = []
+    for algorithm in algorithms:
+        for s in seeds:
+            path = done_dir / f"{algorithm}-seed{s}-{budget}.json"
+            if not path.exists():
+                jobs.append(Job(path.stem, baseline_job, {
+                    "algorithm": algorithm, "run_config": to_dict(configs[s]), "budget": budget,
+                    "seed": s, "window": window}))
+
+    def finished(job: Any, result: dict[str, Any]) -> None:
+        atomic_write_text(done_dir / f"{job.name}.json", json.dumps(result))
+
+    backend.run(jobs, desc="baselines", on_result=finished)
+    for algorithm in algorithms:
+        for s in seeds:
+            path = done_dir / f"{algorithm}-seed{s}-{budget}.json"
+            results.append(json.loads(path.read_text()))
+    summary = write_efficiency(results, out)
+    summary["budget_steps"] = budget
+    summary["multiplier"] = multiplier
+    atomic_write_text(out / "summary.json", json.dumps(summary, indent=1))
+    return summary

@@ -1,0 +1,52 @@
+"""The sample-efficiency benchmark: GPS's step count, the baselines' curves, the ratio."""
+
+import json
+
+import numpy as np
+import pytest
+
+from gps.utils.config import to_dict
+from gps_cli.train import load_run_config
+from pipelines.baselines import baseline_job, gps_curve, steps_to, write_efficiency
+
+
+def test_gps_curve_counts_every_rollout_step(tiny_run):
+    curve = gps_curve(tiny_run)
+    records = [json.loads(line) for line in (tiny_run / "metrics.jsonl").read_text()
+               .splitlines()]
+    assert len(curve) == len(records) == 4
+    # tiny config: 3 rollouts of 12 steps per iteration in both stages
+    assert [s for s, _ in curve] == [36, 72, 108, 144]
+    assert [v for _, v in curve] == [float(np.mean(r["success"])) for r in records]
+
+
+def test_steps_to_and_the_ratio_to_gps(tmp_path):
+    assert steps_to([(10, 0.2), (20, 0.95), (30, 1.0)], 0.9) == 20
+    assert steps_to([(10, 0.2)], 0.9) is None
+    results = [{"method": "GPS", "seed": 0, "curve": [(1000, 0.5), (2000, 0.9)]},
+               {"method": "GPS", "seed": 1, "curve": [(1000, 0.95)]},
+               {"method": "PPO", "seed": 0, "curve": [(5000, 0.1), (15000, 0.92)]},
+               {"method": "PPO", "seed": 1, "curve": [(5000, 0.1), (30000, 0.91)]},
+               {"method": "SAC", "seed": 0, "curve": [(5000, 0.1), (30000, 0.5)]}]
+    summary = write_efficiency(results, tmp_path)
+    assert summary["methods"]["GPS"]["steps_to_level"] == [2000, 1000]
+    assert summary["methods"]["PPO"]["ratio_to_gps"] == pytest.approx(22500 / 1500, abs=0.01)
+    assert "did not reach 90% within 30000 steps" in summary["methods"]["SAC"]["ratio_to_gps"]
+    assert (tmp_path / "efficiency.png").stat().st_size > 1000
+    rows = (tmp_path / "efficiency.csv").read_text().splitlines()
+    assert rows[0] == "method,seed,env_steps,success" and len(rows) == 1 + 9
+
+
+@pytest.mark.parametrize("algorithm", ["ppo", "sac"])
+def test_a_baseline_trains_on_the_runs_task(algorithm, tiny_overrides):
+    pytest.importorskip("stable_baselines3")
+    config = load_run_config("quickstart", tiny_overrides)[0]
+    budget = 2048 if algorithm == "ppo" else 480  # PPO: one whole rollout
+    result = baseline_job(algorithm, to_dict(config), budget=budget, seed=0, window=48)
+    # the task's 12-step episodes (config.world), every one counted
+    assert result["env_steps"] == budget and result["episodes"] == budget // 12
+    steps = [s for s, _ in result["curve"]]
+    assert steps == list(range(48, budget + 1, 48))[:len(steps)] and len(steps) >= 42
+    assert all(0.0 <= v <= 1.0 for _, v in result["curve"])
+    again = baseline_job(algorithm, to_dict(config), budget=budget, seed=0, window=48)
+    assert again["curve"] == result["curve"]  # same seed, same result
