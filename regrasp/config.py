@@ -65,6 +65,11 @@ class DistillConfig:
     """Adam steps without a better validation loss before stopping."""
     lm_max_nfev: int = 200
     """Most residual evaluations of Levenberg–Marquardt."""
+    lm_validation_interval: int = 3
+    """Residual evaluations of LM between two validation checks."""
+    lm_patience: int = 6
+    """Validation checks without a better validation error before LM stops (MATLAB
+    ``trainlm``'s ``max_fail``, the seed's early stopping; 0: never stop early)."""
     fitter: str = "adam"
     """The fitter whose network becomes the combined policy: ``adam`` or ``lm``."""
     training_objects: tuple[str, ...] = ("cylinder", "box", "ball")

@@ -106,7 +106,14 @@ def _unpack(w: np.ndarray, dI: int, H: int, dU: int) -> TanhNet:
 
 
 def fit_lm(split: Split, config: DistillConfig, seed: int = 0) -> tuple[TanhNet, int]:
-    """Levenberg–Marquardt on the training part's squared error (the seed's fitter).
+    """Levenberg–Marquardt on the training part's squared error, stopped early (the seed's).
+
+    Like MATLAB's ``trainlm`` with a validation set: every ``lm_validation_interval``
+    residual evaluations the validation error is checked, LM stops after ``lm_patience``
+    checks without improvement (or at ``lm_max_nfev``, or when it converges), and the weights
+    with the lowest validation error are returned. MINPACK's LM is resumed from the last
+    weights for each stretch, so its damping restarts there: a close, not an exact, copy of
+    ``trainlm``'s schedule.
 
     Returns:
         The network and the number of residual evaluations.
@@ -136,5 +143,24 @@ def fit_lm(split: Split, config: DistillConfig, seed: int = 0) -> tuple[TanhNet,
             np.broadcast_to(np.eye(dU), (n, dU, dU))], axis=2)
         return J.reshape(n * dU, -1)
 
-    res = least_squares(residuals, x0, jac=jacobian, method="lm", max_nfev=config.lm_max_nfev)
-    return _unpack(res.x, dI, H, dU), int(res.nfev)
+    def validation_error(w: np.ndarray) -> float:
+        return float(np.mean((_unpack(w, dI, H, dU)(split.X_val) - split.Y_val) ** 2))
+
+    if config.lm_patience == 0 or len(split.X_val) == 0:
+        res = least_squares(residuals, x0, jac=jacobian, method="lm",
+                            max_nfev=config.lm_max_nfev)
+        return _unpack(res.x, dI, H, dU), int(res.nfev)
+    w, nfev, fails = x0, 0, 0
+    best_w, best = x0, validation_error(x0)
+    while nfev < config.lm_max_nfev and fails < config.lm_patience:
+        stretch = min(config.lm_validation_interval, config.lm_max_nfev - nfev)
+        res = least_squares(residuals, w, jac=jacobian, method="lm", max_nfev=stretch)
+        w, nfev = res.x, nfev + int(res.nfev)
+        error = validation_error(w)
+        if error < best:
+            best_w, best, fails = w, error, 0
+        else:
+            fails += 1
+        if res.status > 0:  # converged on the training error
+            break
+    return _unpack(best_w, dI, H, dU), nfev
