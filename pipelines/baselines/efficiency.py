@@ -224,9 +224,12 @@ def run_efficiency(config_name: str, seeds: list[int], algorithms: list[str],
                                                       "out": str(d)})
                      for s, d in zip(seeds, gps_runs, strict=True)], desc="GPS training")
     results: list[dict[str, Any]] = []
+    final = {}
     for s, run_dir in zip(seeds, gps_runs, strict=True):
         results.append({"method": "GPS", "seed": s, "curve": gps_curve(run_dir),
                         "run_dir": str(run_dir)})
+        evaluation = json.loads((Path(run_dir) / "evaluation.json").read_text())
+        final[s] = float(np.mean([c["success_rate"] for c in evaluation["conditions"]]))
     budget = int(multiplier * max(r["curve"][-1][0] for r in results))
     done_dir = out / "baselines"
     done_dir.mkdir(exist_ok=True)
@@ -248,6 +251,7 @@ def run_efficiency(config_name: str, seeds: list[int], algorithms: list[str],
             path = done_dir / f"{algorithm}-seed{s}-{budget}.json"
             results.append(json.loads(path.read_text()))
     summary = write_efficiency(results, out)
+    summary["methods"]["GPS"]["final_cnn_policy_success"] = [final[s] for s in seeds]
     summary["budget_steps"] = budget
     summary["multiplier"] = multiplier
     atomic_write_text(out / "summary.json", json.dumps(summary, indent=1))
