@@ -76,7 +76,8 @@ def run(args: argparse.Namespace) -> int:
             config = dataclasses.replace(config, reps=dataclasses.replace(config.reps,
                                                                           updates=args.updates))
         trained = train_object(args.object, config, args.data or Path("runs/regrasp") /
-                               args.object, grasps=args.grasps, workers=args.workers)
+                               args.object, grasps=args.grasps, workers=args.workers,
+                               checkpoint_path=args.out / f"{args.object}.reps.pt")
         save_trained(trained, args.out / f"{args.object}.pt", config)
         plot_curve(trained.curve, args.object, args.out / f"{args.object}-curve.png",
                    config.reps.samples_per_update)

@@ -70,6 +70,8 @@ def learn_policy(grasp: Callable[[np.ndarray, bool], list[GraspOutcome]],
                  random_grasps: Callable[[int], np.ndarray], config: REPSRunConfig,
                  rng: np.random.Generator,
                  progress: Callable[[int, float], None] | None = None,
+                 start: tuple[LinearRegraspPolicy, list[float]] | None = None,
+                 checkpoint: Callable[[LinearRegraspPolicy, list[float]], None] | None = None,
                  ) -> tuple[LinearRegraspPolicy, list[float]]:
     """Learn one object's regrasp policy (seed 001 §V-B-1 procedure).
 
@@ -86,6 +88,10 @@ def learn_policy(grasp: Callable[[np.ndarray, bool], list[GraspOutcome]],
         config: REPS settings.
         rng: Policy-sampling generator.
         progress: Called after each update with its index and mean reward.
+        start: The policy and curve of updates already made (a resumed run goes on from
+            update ``len(curve)``).
+        checkpoint: Called with the policy and curve after each update (with the
+            generators' states saved beside them, a run killed later resumes exactly).
 
     Returns:
         The final policy and the mean reward of each batch (the learning curve).
@@ -93,8 +99,11 @@ def learn_policy(grasp: Callable[[np.ndarray, bool], list[GraspOutcome]],
     policy = LinearRegraspPolicy.initial(config.components, config.init_std)
     ridge = config.min_std**2 * np.diag(policy.cov)
     N = config.samples_per_update
-    curve = []
-    for update in range(config.updates):
+    curve: list[float] = []
+    if start is not None:
+        policy, curve = LinearRegraspPolicy(start[0].mean.copy(), start[0].cov.copy()), \
+            list(start[1])
+    for update in range(len(curve), config.updates):
         thetas: list[np.ndarray] = []
         rewards: list[float] = []
         while len(rewards) < N:
@@ -116,6 +125,8 @@ def learn_policy(grasp: Callable[[np.ndarray, bool], list[GraspOutcome]],
         R = np.array(rewards)
         curve.append(float(R.mean()))
         policy.mean, policy.cov, _ = reps_update(np.array(thetas), R, config.epsilon, ridge)
+        if checkpoint is not None:
+            checkpoint(policy, curve)
         if progress is not None:
             progress(update, curve[-1])
     return policy, curve

@@ -49,7 +49,8 @@ class TrainedObject:
 
 
 def train_object(name: str, config: RegraspConfig, data_dir: Path, grasps: int = 300,
-                 workers: int = 1, log: bool = True) -> TrainedObject:
+                 workers: int = 1, log: bool = True,
+                 checkpoint_path: Path | None = None) -> TrainedObject:
     """Fit ``name``'s grasp model on its data set and learn its regrasp policy with REPS.
 
     Args:
@@ -59,6 +60,9 @@ def train_object(name: str, config: RegraspConfig, data_dir: Path, grasps: int =
         grasps: Size of a data set collected here.
         workers: Simulator processes.
         log: Print one line per REPS update.
+        checkpoint_path: Written atomically after every REPS update (policy, curve, both
+            generators); when it exists the search resumes from it, and with a larger
+            ``config.reps.updates`` a finished search goes on.
     """
     start = time.perf_counter()
     episode = config.episode_for(name)
@@ -67,7 +71,25 @@ def train_object(name: str, config: RegraspConfig, data_dir: Path, grasps: int =
     model = fitted_model([data_dir], config, data_dir)
     k = config.reps.components
     grasp_rng = np.random.default_rng([config.seed, 1])
+    policy_rng = np.random.default_rng([config.seed, 2])
     noise = np.asarray(episode.noise_std)
+    start_state = None
+    if checkpoint_path is not None and checkpoint_path.is_file():
+        saved: dict[str, Any] = torch.load(checkpoint_path, weights_only=True)
+        start_state = (LinearRegraspPolicy(saved["mean"].numpy(), saved["cov"].numpy()),
+                       list(saved["curve"]))
+        grasp_rng.bit_generator.state = json.loads(saved["grasp_rng"])
+        policy_rng.bit_generator.state = json.loads(saved["policy_rng"])
+
+    def checkpoint(policy: LinearRegraspPolicy, curve: list[float]) -> None:
+        if checkpoint_path is None:
+            return
+        buf = io.BytesIO()
+        torch.save({"mean": torch.from_numpy(policy.mean), "cov": torch.from_numpy(policy.cov),
+                    "curve": list(curve),
+                    "grasp_rng": json.dumps(grasp_rng.bit_generator.state),
+                    "policy_rng": json.dumps(policy_rng.bit_generator.state)}, buf)
+        atomic_write_bytes(checkpoint_path, buf.getvalue())
 
     with GraspRunner(episode, {name: model}, name, workers) as runner:
         def grasp(offsets: np.ndarray, regrasp: bool) -> list[GraspOutcome]:
@@ -80,8 +102,8 @@ def train_object(name: str, config: RegraspConfig, data_dir: Path, grasps: int =
                       f"{reward:.3f} ({time.perf_counter() - start:.0f} s)", flush=True)
 
         policy, curve = learn_policy(grasp, lambda n: grasp_rng.normal(0.0, noise, (n, 6)),
-                                     config.reps, np.random.default_rng([config.seed, 2]),
-                                     progress)
+                                     config.reps, policy_rng, progress, start_state,
+                                     checkpoint)
     return TrainedObject(name, model, policy, curve, time.perf_counter() - start)
 
 

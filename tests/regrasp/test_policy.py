@@ -36,3 +36,36 @@ def test_reps_learns_a_toy_regrasp():
     W = policy.mean.reshape(6, 5)
     assert W[0, 0] < 0  # the learned map undoes the x error (its ideal is −scale[0])
     assert isinstance(policy, LinearRegraspPolicy)
+
+
+def test_a_search_resumed_from_its_checkpoint_ends_where_an_unbroken_one_does():
+    scale = np.array([0.01, 0.01, 0.01, 0.2, 0.2, 0.5])
+
+    def grasp(offsets, regrasp):
+        return [GraspOutcome((o / scale)[:5], bool(abs(o[0] / scale[0]) < 1.0),
+                             bool(abs(o[0] / scale[0]) < 0.5)) for o in offsets]
+
+    def run(updates, start=None, rngs=None):
+        grasp_rng, policy_rng = rngs or (np.random.default_rng(5), np.random.default_rng(6))
+        saved = []
+
+        def checkpoint(policy, curve):  # what train_object writes: policy, curve, generators
+            saved.append((LinearRegraspPolicy(policy.mean.copy(), policy.cov.copy()),
+                          list(curve), grasp_rng.bit_generator.state,
+                          policy_rng.bit_generator.state))
+
+        cfg = REPSRunConfig(updates=updates, samples_per_update=40,
+                            init_std=(0.005, 0.005, 0.005, 0.01, 0.01, 0.01))
+        result = learn_policy(grasp, lambda n: grasp_rng.normal(0, scale, (n, 6)), cfg,
+                              policy_rng, start=start, checkpoint=checkpoint)
+        return result, saved
+
+    (whole, whole_curve), _ = run(4)
+    _, saved = run(2)  # "killed" after two updates
+    policy, curve, grasp_state, policy_state = saved[-1]
+    grasp_rng, policy_rng = np.random.default_rng(), np.random.default_rng()
+    grasp_rng.bit_generator.state, policy_rng.bit_generator.state = grasp_state, policy_state
+    (resumed, resumed_curve), _ = run(4, start=(policy, curve), rngs=(grasp_rng, policy_rng))
+    assert resumed_curve == whole_curve and len(whole_curve) == 4
+    np.testing.assert_array_equal(resumed.mean, whole.mean)
+    np.testing.assert_array_equal(resumed.cov, whole.cov)
