@@ -39,6 +39,9 @@ def _make_agent(world: WorldConfig, conditions: Sequence[ConditionConfig], image
     import torch
     from threadpoolctl import threadpool_limits
 
+    from gps.utils.numerics import flush_denormals
+
+    flush_denormals()
     torch.set_num_threads(1)  # one worker per core: threads would only contend
     threadpool_limits(1)
     return GraspAgent(GraspWorld(world, list(conditions)), images, placement_noise)

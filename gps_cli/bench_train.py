@@ -50,6 +50,29 @@ def _bare_images_per_s(network: torch.nn.Module, inputs: torch.Tensor, batch: in
     return steps * batch / (time.perf_counter() - start)
 
 
+def _denormal_figures(network: torch.nn.Module, inputs: torch.Tensor,
+                      batch: int) -> dict[str, float]:
+    """The network's training step on real camera frames, denormals kept vs flushed.
+
+    On one thread, where the mode of the calling thread is the mode of every kernel (with
+    more, the intra-op pool keeps the mode it was created with), so both figures come from
+    this run.
+    """
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    try:
+        torch.set_flush_denormal(False)
+        kept = _bare_images_per_s(network, inputs, batch, steps=30)
+        torch.set_flush_denormal(True)
+        flushed = _bare_images_per_s(network, inputs, batch, steps=30)
+    finally:
+        torch.set_num_threads(threads)
+        torch.set_flush_denormal(True)
+    return {"real_frames_1thread_images_per_s_denormals_kept": round(kept, 1),
+            "real_frames_1thread_images_per_s_denormals_flushed": round(flushed, 1),
+            "denormal_flush_speedup": round(flushed / kept, 3)}
+
+
 def run_train(config_name: str = "sphere_cylinder_cube", workers: tuple[int, ...] = (1, 2),
               overrides: tuple[str, ...] = ()) -> dict[str, Any]:
     """Time MDGPS iteration 1 of ``config_name`` with each sampling-worker count.
@@ -120,6 +143,11 @@ def run_train(config_name: str = "sphere_cylinder_cube", workers: tuple[int, ...
         bare = _bare_images_per_s(policy_opt.policy.network, inputs, config.policy.batch_size)
         results["bare_images_per_s"] = round(bare, 1)
         results["s_step_vs_bare"] = round(results["s_step_images_per_s"] / bare, 3)
+        frames = np.concatenate([first.sample(policy_opt.policy, m, np.random.default_rng(m),
+                                              noisy=False).obs[::3] for m in range(M)])
+        policy = policy_opt.policy
+        real = torch.as_tensor((frames - policy.obs_mean) / policy.obs_std, dtype=torch.float32)
+        results.update(_denormal_figures(policy.network, real, config.policy.batch_size))
         lo, hi = str(workers[0]), str(workers[-1])
         results["parallel_speedup"] = {
             "iteration": round(results["iteration_s"][lo] / results["iteration_s"][hi], 3),

@@ -23,6 +23,9 @@ _COMMANDS: dict[str, tuple[str, str]] = {
 
 def main(argv: list[str] | None = None) -> int:
     """Parse ``argv`` and run the chosen subcommand; returns the exit status."""
+    from gps.utils.numerics import flush_denormals
+
+    flush_denormals()  # before any torch kernel runs: its threads inherit the mode
     parser = argparse.ArgumentParser(prog="gps", description="Guided policy search for grasping.")
     sub = parser.add_subparsers(dest="command", required=True)
     for name, (module, help_text) in _COMMANDS.items():

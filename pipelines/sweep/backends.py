@@ -120,6 +120,9 @@ class RayBackend:
 
 
 def _call(job: Job) -> Any:
+    from gps.utils.numerics import flush_denormals
+
+    flush_denormals()  # a fresh worker process: before its first torch kernel
     try:
         return job.fn(**job.kwargs)
     except Exception as err:

@@ -1,0 +1,25 @@
+"""Process-wide floating-point settings that keep CPU training fast."""
+
+from __future__ import annotations
+
+import torch
+
+__all__ = ["flush_denormals"]
+
+
+def flush_denormals() -> None:
+    """Flush denormal floats to zero in torch's CPU kernels (FTZ/DAZ), from here on.
+
+    The spatial softmax's probabilities far from a feature's peak are ~1e-30 and smaller, and
+    the gradients that flow back through them into the conv layers are denormal numbers, which
+    x86 CPUs process ~100x slower than normal ones: measured here, the CNN's training step ran
+    at ~560 images/s on real camera frames against ~1100 on uniform noise (2 threads), and at
+    ~1120 on real frames with denormals flushed. Flushing changes values below ~1e-38 to 0,
+    far below anything the networks resolve.
+
+    The mode is per thread and new threads inherit it, so call this before torch runs its
+    first parallel kernel in the process (the CLI does at start-up; so do the training entry
+    point and the worker processes); called later, the intra-op pool's threads keep the old
+    mode.
+    """
+    torch.set_flush_denormal(True)
