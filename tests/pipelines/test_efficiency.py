@@ -46,7 +46,7 @@ def test_a_baseline_trains_on_the_runs_task(algorithm, tiny_overrides):
     # the task's 12-step episodes (config.world), every one counted
     assert result["env_steps"] == budget and result["episodes"] == budget // 12
     steps = [s for s, _ in result["curve"]]
-    assert steps == list(range(48, budget + 1, 48))[:len(steps)] and len(steps) >= 42
+    assert steps == list(range(48, budget + 1, 48))
     assert all(0.0 <= v <= 1.0 for _, v in result["curve"])
     again = baseline_job(algorithm, to_dict(config), budget=budget, seed=0, window=48)
     assert again["curve"] == result["curve"]  # same seed, same result
