@@ -2,9 +2,12 @@
 
 from __future__ import annotations
 
+from collections.abc import Iterator
+from contextlib import contextmanager
+
 import torch
 
-__all__ = ["flush_denormals"]
+__all__ = ["flush_denormals", "torch_threads"]
 
 
 def flush_denormals() -> None:
@@ -23,3 +26,20 @@ def flush_denormals() -> None:
     mode.
     """
     torch.set_flush_denormal(True)
+
+
+@contextmanager
+def torch_threads(n: int | None) -> Iterator[None]:
+    """Run the block with ``n`` torch CPU threads (None: unchanged), then restore the count.
+
+    A job that runs in the caller's process (a one-worker backend, a test) must not leave its
+    thread count behind: the count changes the summation order of torch's kernels, and with
+    it the bits of everything trained afterwards.
+    """
+    before = torch.get_num_threads()
+    if n:
+        torch.set_num_threads(n)
+    try:
+        yield
+    finally:
+        torch.set_num_threads(before)

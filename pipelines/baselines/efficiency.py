@@ -69,7 +69,6 @@ def baseline_job(algorithm: str, run_config: dict[str, Any], budget: int, seed: 
     import time
 
     import gymnasium as gym
-    import torch
     from stable_baselines3 import PPO, SAC
     from stable_baselines3.common.callbacks import BaseCallback
     from stable_baselines3.common.monitor import Monitor
@@ -77,12 +76,11 @@ def baseline_job(algorithm: str, run_config: dict[str, Any], budget: int, seed: 
 
     from envs.gym_env import BaxterGraspEnv
     from gps.utils.config import from_dict
+    from gps.utils.numerics import torch_threads
     from pipelines.visuomotor.config import RunConfig
 
     if algorithm not in ALGORITHMS:
         raise ValueError(f"unknown baseline {algorithm!r}; expected one of {ALGORITHMS}")
-    if threads:
-        torch.set_num_threads(threads)
     config = from_dict(RunConfig, run_config)
     eef, c = config.cost.eef, config.cost
     weights = (eef.w_l2, eef.w_log, eef.alpha, c.action.w_u, c.grasp.w_g)
@@ -115,13 +113,14 @@ def baseline_job(algorithm: str, run_config: dict[str, Any], budget: int, seed: 
     start = time.perf_counter()
     venv = DummyVecEnv([make])
     venv.seed(seed)
-    if algorithm == "ppo":
-        model = PPO("MlpPolicy", VecNormalize(venv, gamma=0.99), seed=seed, verbose=0,
-                    device="cpu")
-    else:
-        model = SAC("MlpPolicy", venv, seed=seed, verbose=0, device="cpu")
     callback = Successes()
-    model.learn(total_timesteps=budget, callback=callback)
+    with torch_threads(threads):
+        if algorithm == "ppo":
+            model = PPO("MlpPolicy", VecNormalize(venv, gamma=0.99), seed=seed, verbose=0,
+                        device="cpu")
+        else:
+            model = SAC("MlpPolicy", venv, seed=seed, verbose=0, device="cpu")
+        model.learn(total_timesteps=budget, callback=callback)
     venv.close()
     return {"method": algorithm.upper(), "seed": seed, "curve": callback.curve,
             "episodes": callback.episodes, "env_steps": int(model.num_timesteps),

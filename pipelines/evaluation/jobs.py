@@ -62,12 +62,11 @@ def evaluate_conditions(ref: PolicyRef, conditions: list[ConditionConfig], trial
         :func:`~pipelines.visuomotor.evaluate.evaluate_policy`'s dict, every condition's
         ``posture_error`` and the policy's label and source added.
     """
-    import torch
     from threadpoolctl import threadpool_limits
 
-    if threads:
-        torch.set_num_threads(threads)
-    with threadpool_limits(limits=threads):
+    from gps.utils.numerics import torch_threads
+
+    with torch_threads(threads), threadpool_limits(limits=threads):
         policy, config = load_policy(ref.data, ref.source)
         world = GraspWorld(config.world, conditions)
         try:

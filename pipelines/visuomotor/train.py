@@ -37,7 +37,7 @@ from gps.cost import ActionCost, EndEffectorCost, GraspCost, SumCost
 from gps.policy_opt import TorchPolicyOpt, TorchPolicyOptConfig
 from gps.utils.config import to_dict
 from gps.utils.io import atomic_write_text
-from gps.utils.numerics import flush_denormals
+from gps.utils.numerics import flush_denormals, torch_threads
 from models.cnn_policy import CNNPolicy
 from pipelines.visuomotor.checkpoint import load_checkpoint, save_checkpoint
 from pipelines.visuomotor.config import RunConfig
@@ -131,9 +131,8 @@ def train(config: RunConfig, out: Path, resume: bool = False, progress: bool = T
         ValueError: ``resume`` with a checkpoint of a different config.
     """
     flush_denormals()
-    if config.torch_threads > 0:
-        torch.set_num_threads(config.torch_threads)
-    with threadpool_limits(limits=1, user_api="blas"):
+    with torch_threads(config.torch_threads or None), \
+            threadpool_limits(limits=1, user_api="blas"):
         return _train(config, out, resume, progress)
 
 

@@ -15,3 +15,14 @@ def test_flush_denormals_zeroes_denormal_results():
         assert (tiny * 1e-5).item() > 0.0  # normal numbers are untouched
     finally:
         torch.set_flush_denormal(True)
+
+
+def test_torch_threads_restores_the_count():
+    from gps.utils.numerics import torch_threads
+
+    before = torch.get_num_threads()
+    with torch_threads(1):
+        assert torch.get_num_threads() == 1
+    assert torch.get_num_threads() == before
+    with torch_threads(None):
+        assert torch.get_num_threads() == before
