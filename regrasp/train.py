@@ -22,6 +22,7 @@ import torch
 
 from gps.utils.config import to_dict
 from gps.utils.io import atomic_write_bytes
+from gps.utils.plotting import pyplot, save_figure
 from regrasp.config import RegraspConfig
 from regrasp.data import GraspDataset, collect, load_dataset
 from regrasp.model import GraspModel
@@ -151,19 +152,12 @@ def load_trained(path: Path, config: RegraspConfig) -> TrainedObject:
 
 def plot_curve(curve: list[float], name: str, path: Path, samples: int) -> None:
     """Learning-curve PNG: mean reward per update (seed 000 Fig. 2)."""
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
     from matplotlib.ticker import MaxNLocator
 
-    fig, ax = plt.subplots(figsize=(4.5, 3.2))
+    fig, ax = pyplot().subplots(figsize=(4.5, 3.2))
     ax.plot(np.arange(1, len(curve) + 1), curve, "o-")
     ax.set(xlabel="policy update", ylabel=f"mean reward ({samples} regrasps)",
            title=f"REPS regrasp policy: {name}", ylim=(0, 1))
     ax.xaxis.set_major_locator(MaxNLocator(integer=True))
     ax.grid(alpha=0.3)
-    fig.tight_layout()
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=100)
-    plt.close(fig)
-    atomic_write_bytes(path, buf.getvalue())
+    save_figure(fig, path, dpi=100)

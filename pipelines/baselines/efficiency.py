@@ -23,7 +23,8 @@ from typing import Any
 
 import numpy as np
 
-from gps.utils.io import atomic_write_bytes, atomic_write_text
+from gps.utils.io import atomic_write_text
+from gps.utils.plotting import pyplot, save_figure
 
 __all__ = ["ALGORITHMS", "baseline_job", "gps_curve", "run_efficiency", "steps_to",
            "write_efficiency"]
@@ -172,12 +173,7 @@ def write_efficiency(results: list[dict[str, Any]], out: Path,
 
 
 def _plot(results: list[dict[str, Any]], methods: list[str], path: Path, level: float) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, ax = plt.subplots(figsize=(6.4, 3.8))
+    fig, ax = pyplot().subplots(figsize=(6.4, 3.8))
     for k, method in enumerate(methods):
         color = f"C{k}"
         mine = [r for r in results if r["method"] == method and r["curve"]]
@@ -194,11 +190,7 @@ def _plot(results: list[dict[str, Any]], methods: list[str], path: Path, level: 
     ax.set_ylabel("grasp success of the rollouts")
     ax.set_ylim(-0.05, 1.05)
     ax.legend(fontsize=8)
-    fig.tight_layout()
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=110)
-    plt.close(fig)
-    atomic_write_bytes(path, buf.getvalue())
+    save_figure(fig, path)
 
 
 def run_efficiency(config_name: str, seeds: list[int], algorithms: list[str],

@@ -17,6 +17,7 @@ import numpy as np
 
 from envs.config import ConditionConfig
 from gps.utils.io import atomic_write_text
+from gps.utils.plotting import pyplot, save_figure
 from pipelines.evaluation.jobs import PolicyRef, evaluate_conditions
 from pipelines.evaluation.tables import Table
 from pipelines.visuomotor.policy import load_policy
@@ -79,17 +80,8 @@ def robustness_tables(results: list[dict[str, Any]]) -> dict[str, Table]:
 
 def plot_robustness(results: list[dict[str, Any]], path: Path) -> Path:
     """Success (mean over objects) versus error, one line per policy, a panel per axis."""
-    import io
-
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    from gps.utils.io import atomic_write_bytes
-
     axes = list(dict.fromkeys(r["axis"] for r in results))
-    fig, panels = plt.subplots(1, len(axes), figsize=(4.2 * len(axes), 3.4), squeeze=False)
+    fig, panels = pyplot().subplots(1, len(axes), figsize=(4.2 * len(axes), 3.4), squeeze=False)
     for ax, axis in zip(panels[0], axes, strict=True):
         for r in (r for r in results if r["axis"] == axis):
             offsets = r["offsets"]
@@ -100,11 +92,7 @@ def plot_robustness(results: list[dict[str, Any]], path: Path) -> Path:
         ax.set_ylabel("grasp success (mean over objects)")
         ax.set_ylim(-0.05, 1.05)
         ax.legend(fontsize=7)
-    fig.tight_layout()
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=110)
-    plt.close(fig)
-    return atomic_write_bytes(path, buf.getvalue())
+    return save_figure(fig, path)
 
 
 def write_robustness(results: list[dict[str, Any]], out: Path) -> dict[str, Table]:

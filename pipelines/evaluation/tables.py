@@ -9,7 +9,8 @@ from pathlib import Path
 
 import numpy as np
 
-from gps.utils.io import atomic_write_bytes, atomic_write_text
+from gps.utils.io import atomic_write_text
+from gps.utils.plotting import pyplot, save_figure
 
 __all__ = ["Table"]
 
@@ -69,12 +70,8 @@ class Table:
 
     def heatmap(self, path: Path) -> Path:
         """Write the table as an annotated heat map PNG (atomic)."""
-        import matplotlib
-
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-
-        fig, ax = plt.subplots(figsize=(1.2 + 1.1 * len(self.columns), 1.0 + 0.45 * len(self.rows)))
+        size = (1.2 + 1.1 * len(self.columns), 1.0 + 0.45 * len(self.rows))
+        fig, ax = pyplot().subplots(figsize=size)
         ax.imshow(self.values, cmap="RdYlGn", vmin=0.0, vmax=1.0, aspect="auto")
         ax.set_xticks(range(len(self.columns)), self.columns, rotation=30, ha="right")
         ax.set_yticks(range(len(self.rows)), self.rows)
@@ -82,8 +79,4 @@ class Table:
             for j, v in enumerate(row):
                 ax.text(j, i, f"{100 * v:.0f}", ha="center", va="center", fontsize=8)
         ax.set_title(self.title, fontsize=9)
-        fig.tight_layout()
-        buf = io.BytesIO()
-        fig.savefig(buf, format="png", dpi=110)
-        plt.close(fig)
-        return atomic_write_bytes(path, buf.getvalue())
+        return save_figure(fig, path)

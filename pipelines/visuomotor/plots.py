@@ -7,17 +7,14 @@ from typing import Any
 
 import numpy as np
 
+from gps.utils.plotting import pyplot, save_figure
+
 __all__ = ["plot_learning_curve"]
 
 
 def plot_learning_curve(records: list[dict[str, Any]], path: Path) -> Path:
     """Plot per-iteration success (mean and per condition) and mean cost to a PNG."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, (ax_s, ax_c) = plt.subplots(1, 2, figsize=(10, 3.6))
+    fig, (ax_s, ax_c) = pyplot().subplots(1, 2, figsize=(10, 3.6))
     x = np.arange(len(records))
     success = np.array([r["success"] for r in records]) if records else np.zeros((0, 1))
     for m in range(success.shape[1]):
@@ -32,10 +29,4 @@ def plot_learning_curve(records: list[dict[str, Any]], path: Path) -> Path:
     ax_s.set_ylim(-0.05, 1.05)
     ax_s.legend(fontsize=7)
     ax_c.set_ylabel("mean sample cost")
-    fig.tight_layout()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_suffix(".tmp.png")
-    fig.savefig(tmp, dpi=110)
-    plt.close(fig)
-    tmp.replace(path)
-    return path
+    return save_figure(fig, path)
