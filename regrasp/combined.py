@@ -9,7 +9,6 @@ input is their general 20-D PCA features, the target the object's linear policy'
 
 from __future__ import annotations
 
-import io
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -18,7 +17,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from gps.utils.io import atomic_write_bytes
+from gps.utils.io import atomic_torch_save
 from regrasp.config import RegraspConfig
 from regrasp.data import GraspDataset, load_dataset
 from regrasp.distill import TanhNet, fit_adam, fit_lm, split_transfer_set
@@ -82,10 +81,8 @@ def distill(trained: dict[str, TrainedObject], data_root: Path, config: RegraspC
 
 def save_combined(policy: CombinedPolicy, path: Path) -> None:
     """Write atomically (plain tensors, ``weights_only`` loadable)."""
-    buf = io.BytesIO()
-    torch.save({"model": policy.model.state_dict(), "net": policy.net.state_dict(),
-                "report": dict(policy.report)}, buf)
-    atomic_write_bytes(path, buf.getvalue())
+    atomic_torch_save(path, {"model": policy.model.state_dict(), "net": policy.net.state_dict(),
+                             "report": dict(policy.report)})
 
 
 def load_combined(path: Path, config: RegraspConfig) -> CombinedPolicy:

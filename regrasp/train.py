@@ -9,7 +9,6 @@ The result file holds plain tensors and numbers (``torch.load(weights_only=True)
 from __future__ import annotations
 
 import hashlib
-import io
 import json
 import time
 from collections.abc import Sequence
@@ -21,7 +20,7 @@ import numpy as np
 import torch
 
 from gps.utils.config import to_dict
-from gps.utils.io import atomic_write_bytes
+from gps.utils.io import atomic_torch_save
 from gps.utils.plotting import pyplot, save_figure
 from regrasp.config import RegraspConfig
 from regrasp.data import GraspDataset, collect, load_dataset
@@ -85,12 +84,10 @@ def train_object(name: str, config: RegraspConfig, data_dir: Path, grasps: int =
     def checkpoint(policy: LinearRegraspPolicy, curve: list[float]) -> None:
         if checkpoint_path is None:
             return
-        buf = io.BytesIO()
-        torch.save({"mean": torch.from_numpy(policy.mean), "cov": torch.from_numpy(policy.cov),
-                    "curve": list(curve),
-                    "grasp_rng": json.dumps(grasp_rng.bit_generator.state),
-                    "policy_rng": json.dumps(policy_rng.bit_generator.state)}, buf)
-        atomic_write_bytes(checkpoint_path, buf.getvalue())
+        atomic_torch_save(checkpoint_path, {
+            "mean": torch.from_numpy(policy.mean), "cov": torch.from_numpy(policy.cov),
+            "curve": list(curve), "grasp_rng": json.dumps(grasp_rng.bit_generator.state),
+            "policy_rng": json.dumps(policy_rng.bit_generator.state)})
 
     with GraspRunner(episode, {name: model}, name, workers) as runner:
         def grasp(offsets: np.ndarray, regrasp: bool) -> list[GraspOutcome]:
@@ -124,9 +121,7 @@ def fitted_model(data_dirs: Sequence[Path], config: RegraspConfig,
     if path.is_file():
         return GraspModel.from_state_dict(torch.load(path, weights_only=True), config.features)
     model = GraspModel.fit(data, config.features, config.distill.components, seed=config.seed)
-    buf = io.BytesIO()
-    torch.save(model.state_dict(), buf)
-    atomic_write_bytes(path, buf.getvalue())
+    atomic_torch_save(path, model.state_dict())
     return model
 
 
@@ -136,9 +131,7 @@ def save_trained(trained: TrainedObject, path: Path, config: RegraspConfig) -> N
              "mean": torch.from_numpy(trained.policy.mean),
              "cov": torch.from_numpy(trained.policy.cov), "curve": list(trained.curve),
              "seconds": trained.seconds, "reps": to_dict(config.reps)}
-    buf = io.BytesIO()
-    torch.save(state, buf)
-    atomic_write_bytes(path, buf.getvalue())
+    atomic_torch_save(path, state)
 
 
 def load_trained(path: Path, config: RegraspConfig) -> TrainedObject:

@@ -10,14 +10,13 @@ keyed by every parameter, so the pretraining runs once per data set and setting.
 from __future__ import annotations
 
 import hashlib
-import io
 import json
 from pathlib import Path
 
 import torch
 
 from envs.cache import cache_dir
-from gps.utils.io import atomic_write_bytes
+from gps.utils.io import atomic_torch_save
 from models.distance_regressor import DistanceRegressor, train_regressor
 from pipelines.pretrain.data import DistanceDataConfig, dataset_key, generate_distance_dataset
 
@@ -81,9 +80,7 @@ def load_or_train_regressor(data: DistanceDataConfig | None = None,
 
 def save_regressor(model: DistanceRegressor, path: Path) -> Path:
     """Write ``model``'s state dict to ``path`` atomically; returns ``path``."""
-    buffer = io.BytesIO()
-    torch.save(model.state_dict(), buffer)
-    return atomic_write_bytes(path, buffer.getvalue())
+    return atomic_torch_save(path, model.state_dict())
 
 
 def load_regressor(path: Path) -> DistanceRegressor:

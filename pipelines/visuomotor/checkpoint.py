@@ -14,7 +14,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from gps.utils.io import atomic_write_bytes
+from gps.utils.io import atomic_torch_save
 
 __all__ = ["load_checkpoint", "save_checkpoint"]
 
@@ -45,9 +45,7 @@ def _decode(value: Any) -> Any:
 
 def save_checkpoint(path: Path, state: dict[str, Any]) -> Path:
     """Write ``state`` to ``path`` atomically (a reader never sees half a checkpoint)."""
-    buffer = io.BytesIO()
-    torch.save(_encode(state), buffer)
-    return atomic_write_bytes(path, buffer.getvalue())
+    return atomic_torch_save(path, _encode(state))
 
 
 def load_checkpoint(path: Path | bytes, source: str | None = None) -> dict[str, Any]:
