@@ -10,7 +10,7 @@ from pipelines.evaluation.generalization import (
     generalization_table,
     write_generalization,
 )
-from pipelines.evaluation.jobs import PolicyRef, evaluate_conditions, load_policy_ref
+from pipelines.evaluation.jobs import PolicyRef, evaluate_conditions, load_policy_ref, policy_label
 from pipelines.evaluation.robustness import (
     AXES,
     DEFAULT_OFFSETS,
@@ -21,5 +21,5 @@ from pipelines.evaluation.robustness import (
 from pipelines.evaluation.tables import Table
 
 __all__ = ["AXES", "DEFAULT_OFFSETS", "PolicyRef", "Table", "evaluate_conditions",
-           "generalization_job", "generalization_table", "load_policy_ref", "robustness_job",
-           "robustness_tables", "write_generalization", "write_robustness"]
+           "generalization_job", "generalization_table", "load_policy_ref", "policy_label",
+           "robustness_job", "robustness_tables", "write_generalization", "write_robustness"]

@@ -12,7 +12,6 @@ from envs.config import ConditionConfig
 from gps.utils.io import atomic_write_text
 from pipelines.evaluation.jobs import PolicyRef, evaluate_conditions
 from pipelines.evaluation.tables import Table
-from pipelines.visuomotor.policy import load_policy
 
 __all__ = ["generalization_job", "generalization_table", "write_generalization"]
 
@@ -24,9 +23,10 @@ def generalization_job(ref: PolicyRef, objects: list[str], trials: int = 20,
 
     Objects are names of ``envs.objects.OBJECT_NAMES`` or mesh/URDF paths.
     """
-    position = load_policy(ref.data, ref.source)[1].positions[0]
-    conditions = [ConditionConfig(o, position=position) for o in objects]
-    return evaluate_conditions(ref, conditions, trials, position_noise, seed, progress, threads)
+    def build(position: tuple[float, float]) -> list[ConditionConfig]:
+        return [ConditionConfig(o, position=position) for o in objects]
+
+    return evaluate_conditions(ref, build, trials, position_noise, seed, progress, threads)
 
 
 def generalization_table(results: list[dict[str, Any]]) -> Table:

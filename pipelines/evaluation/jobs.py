@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -49,14 +50,16 @@ def load_policy_ref(run_dir: Path, label: str | None = None) -> PolicyRef:
     return PolicyRef(label, data, str(path))
 
 
-def evaluate_conditions(ref: PolicyRef, conditions: list[ConditionConfig], trials: int,
-                        position_noise: float, seed: int, progress: bool = False,
+def evaluate_conditions(ref: PolicyRef,
+                        build: Callable[[tuple[float, float]], list[ConditionConfig]],
+                        trials: int, position_noise: float, seed: int, progress: bool = False,
                         threads: int | None = None) -> dict[str, Any]:
     """Roll ``ref``'s policy out noise-free ``trials`` times on each condition.
 
-    The world is the policy's own training world (camera, timing, object properties), so a
-    test differs from training only in what the conditions change. ``threads`` caps torch's
-    and BLAS's threads (one per job when jobs share the cores).
+    ``build(position)`` makes the test conditions from the policy's (first) training
+    placement. The world is the policy's own training world (camera, timing, object
+    properties), so a test differs from training only in what the conditions change.
+    ``threads`` caps torch's and BLAS's threads (one per job when jobs share the cores).
 
     Returns:
         :func:`~pipelines.visuomotor.evaluate.evaluate_policy`'s dict, every condition's
@@ -68,6 +71,7 @@ def evaluate_conditions(ref: PolicyRef, conditions: list[ConditionConfig], trial
 
     with torch_threads(threads), threadpool_limits(limits=threads):
         policy, config = load_policy(ref.data, ref.source)
+        conditions = build(config.positions[0])
         world = GraspWorld(config.world, conditions)
         try:
             results = evaluate_policy(policy, GraspAgent(world, images=True),

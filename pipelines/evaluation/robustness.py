@@ -20,7 +20,6 @@ from gps.utils.io import atomic_write_text
 from gps.utils.plotting import pyplot, save_figure
 from pipelines.evaluation.jobs import PolicyRef, evaluate_conditions
 from pipelines.evaluation.tables import Table
-from pipelines.visuomotor.policy import load_policy
 
 __all__ = ["AXES", "DEFAULT_OFFSETS", "plot_robustness", "robustness_job", "robustness_tables",
            "write_robustness"]
@@ -52,10 +51,11 @@ def robustness_job(ref: PolicyRef, objects: list[str], axis: str, offsets: list[
 
     Trials are paired across offsets: an object sees the same placements at every offset.
     """
-    position = load_policy(ref.data, ref.source)[1].positions[0]
-    conditions = [ConditionConfig(o, position=position, posture_error=posture_error(axis, d))
-                  for o in objects for d in offsets]
-    result = evaluate_conditions(ref, conditions, trials, position_noise, seed, progress,
+    def build(position: tuple[float, float]) -> list[ConditionConfig]:
+        return [ConditionConfig(o, position=position, posture_error=posture_error(axis, d))
+                for o in objects for d in offsets]
+
+    result = evaluate_conditions(ref, build, trials, position_noise, seed, progress,
                                  threads)
     return {**result, "axis": axis, "offsets": list(offsets)}
 

@@ -30,6 +30,7 @@ from gps.utils.io import atomic_write_bytes, atomic_write_text
 from pipelines.evaluation import (
     generalization_job,
     load_policy_ref,
+    policy_label,
     robustness_job,
     write_generalization,
     write_robustness,
@@ -108,7 +109,7 @@ def run_sweep(config: SweepConfig, out: Path, backend: Backend) -> dict[str, Any
     multi_seed = len(config.seeds) > 1
     refs = {}
     for r, (_, run_config) in runs.items():
-        label = "-".join(Path(o).stem for o in run_config.objects)
+        label = policy_label(run_config.objects)
         refs[r] = load_policy_ref(out / "runs" / r,
                                   f"{label} s{run_config.seed}" if multi_seed else label)
     threads = None if progress else 1
@@ -146,7 +147,7 @@ def _run_cached(jobs: list[Job], folder: Path, backend: Backend, threads: int | 
     todo = []
     for job in jobs:
         key = _job_key(job)
-        path = folder / f"{job.name.replace(' ', '_')}.json"
+        path = folder / _cache_name(job)
         if path.exists():
             cached = json.loads(path.read_text())
             if cached.get("key") == key:
@@ -156,7 +157,7 @@ def _run_cached(jobs: list[Job], folder: Path, backend: Backend, threads: int | 
             **job.kwargs, "threads": threads, "progress": progress}}))
 
     def finished(job: Job, timed: tuple[dict[str, Any], float]) -> None:
-        path = folder / f"{job.name.replace(' ', '_')}.json"
+        path = folder / _cache_name(job)
         key = _job_key(Job(job.name, job.kwargs["fn"], job.kwargs["kwargs"]))
         atomic_write_text(path, json.dumps({"key": key, "result": timed[0]}))
         summary["evaluations"][job.name] = {"eval_job_s": round(timed[1], 1)}
@@ -164,9 +165,14 @@ def _run_cached(jobs: list[Job], folder: Path, backend: Backend, threads: int | 
     backend.run(todo, desc="evaluation", on_result=finished)
     for job in jobs:
         if job.name not in results:
-            path = folder / f"{job.name.replace(' ', '_')}.json"
+            path = folder / _cache_name(job)
             results[job.name] = json.loads(path.read_text())["result"]
     return {job.name: results[job.name] for job in jobs}
+
+
+def _cache_name(job: Job) -> str:
+    """File name of an evaluation job's cached result."""
+    return f"{job.name.replace(' ', '_')}.json"
 
 
 def _timed(fn: Any, kwargs: dict[str, Any]) -> tuple[Any, float]:
