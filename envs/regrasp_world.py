@@ -14,7 +14,8 @@ its 10 ms (a sensor integrates over its sample period).
 
 A grasp is a 6-vector ``(x, y, z, roll, pitch, yaw)`` of offsets from the object's nominal top
 grasp (metres, radians); roll/pitch/yaw rotate the gripper in its own frame (yaw about the
-fingers' axis, which points down), ``R = R_nominal · R_xyz(roll, pitch, yaw)``.
+fingers' axis, which points down), ``R = R_nominal · R_xyz(roll, pitch, yaw)``. A regrasp
+adjusts a grasp in its own hand frame (:func:`compose_adjustment`).
 """
 
 from __future__ import annotations
@@ -36,7 +37,8 @@ from envs.tactile import TactileConfig, TactileSensors
 from envs.world import GraspWorld
 from gps.utils.io import atomic_write_text
 
-__all__ = ["EpisodeConfig", "GraspRecord", "REGRASP_OBJECTS", "RegraspWorld", "object_urdf"]
+__all__ = ["EpisodeConfig", "GraspRecord", "NOMINAL_ROTATION", "REGRASP_OBJECTS", "RegraspWorld",
+           "compose_adjustment", "grasp_rotation", "hand_position_error", "object_urdf"]
 
 _Part = tuple[str, tuple[float, ...], tuple[float, float, float]]
 REGRASP_OBJECTS: dict[str, tuple[_Part, ...]] = {
@@ -51,6 +53,47 @@ height for a cylinder, half extents for a box, the radius for a sphere. All fit 
 gripper: its pads' inner faces are 4.6 cm apart open and 0.45 cm closed (measured by rays;
 the 7.3 / 3.2 cm usually quoted are between the fingertip links' origins). The novel object
 combines a box body with a round lid, like seed 000's (Fig. 1, bottom right)."""
+
+
+def _nominal_rotation() -> np.ndarray:
+    y_axis = np.array([math.cos(NOMINAL_GRIP_YAW), math.sin(NOMINAL_GRIP_YAW), 0.0])
+    z_axis = np.array([0.0, 0.0, -1.0])
+    return np.column_stack([np.cross(y_axis, z_axis), y_axis, z_axis])
+
+
+NOMINAL_ROTATION = _nominal_rotation()
+"""The nominal top grasp's gripper rotation: fingers pointing down (z), closing along y."""
+
+
+def grasp_rotation(offsets: np.ndarray) -> np.ndarray:
+    """Gripper rotations (..., 3, 3) of grasp offsets (..., 6): R_nominal · R_xyz(α, β, γ)."""
+    offsets = np.asarray(offsets, dtype=np.float64)
+    return NOMINAL_ROTATION @ Rotation.from_euler(
+        "xyz", offsets[..., 3:].reshape(-1, 3)).as_matrix().reshape(*offsets.shape[:-1], 3, 3)
+
+
+def hand_position_error(offsets: np.ndarray) -> np.ndarray:
+    """The position part of grasp offsets (..., 6) in the gripper's own frame (..., 3)."""
+    offsets = np.asarray(offsets, dtype=np.float64)
+    return np.einsum("...ji,...j->...i", grasp_rotation(offsets), offsets[..., :3])
+
+
+def compose_adjustment(offsets: np.ndarray, adjustments: np.ndarray) -> np.ndarray:
+    """The grasps (..., 6) reached by adjusting grasps ``offsets`` by ``adjustments`` (..., 6).
+
+    An adjustment is a local change of the gripper pose, in the hand frame of the grasp it
+    corrects (seed 001 §IV-A): translate by ``R·Δp`` and turn to ``R·R_xyz(Δα, Δβ, Δγ)``. Tactile
+    features see the object relative to the fingers, so only a hand-frame correction is a
+    function of them; in the world frame a ±60° yaw noise would make it depend on the yaw,
+    which a symmetric object's touch cannot reveal.
+    """
+    offsets = np.asarray(offsets, dtype=np.float64)
+    adjustments = np.asarray(adjustments, dtype=np.float64)
+    shape = offsets.shape
+    o, a = offsets.reshape(-1, 6), adjustments.reshape(-1, 6)
+    position = o[:, :3] + np.einsum("nij,nj->ni", grasp_rotation(o), a[:, :3])
+    turn = Rotation.from_euler("xyz", o[:, 3:]) * Rotation.from_euler("xyz", a[:, 3:])
+    return np.concatenate([position, turn.as_euler("xyz")], axis=1).reshape(shape)
 
 
 @dataclass(frozen=True)
@@ -196,10 +239,6 @@ class RegraspWorld:
         self.client = self.world.client
         self.sensors = TactileSensors(self.robot, tactile or TactileConfig())
         self.table_top = world_cfg.table_top
-        yaw = NOMINAL_GRIP_YAW
-        y_axis = np.array([math.cos(yaw), math.sin(yaw), 0.0])
-        z_axis = np.array([0.0, 0.0, -1.0])
-        self.nominal_rotation = np.column_stack([np.cross(y_axis, z_axis), y_axis, z_axis])
         self.nominal_position = np.array([*config.position, self.table_top + 0.5 * self.height
                                           + config.grasp_height])
         self._q_rest = np.array(world_cfg.default_joints)
@@ -221,8 +260,7 @@ class RegraspWorld:
 
     def grasp_pose(self, offset: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Gripper position (3,) and rotation (3, 3) of a grasp offset (6,)."""
-        rot = self.nominal_rotation @ Rotation.from_euler("xyz", offset[3:]).as_matrix()
-        return self.nominal_position + offset[:3], rot
+        return self.nominal_position + offset[:3], grasp_rotation(offset)
 
     def _ik(self, position: np.ndarray, rotation: np.ndarray, rest: np.ndarray) -> np.ndarray:
         return self.robot.inverse_kinematics(position, rotation, rest=rest, iterations=100)

@@ -15,6 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
+from envs.regrasp_world import compose_adjustment
 from gps.utils.io import atomic_write_text
 from regrasp.combined import CombinedPolicy
 from regrasp.config import RegraspConfig
@@ -56,8 +57,8 @@ def evaluate_object(name: str, config: RegraspConfig, trained: TrainedObject | N
         row["after_0"] = held0.mean()
         row["predictor_accuracy"] = float(np.mean(verdict == held0))
         failed = [i for i, r in enumerate(first) if not r.stable["general"]]
-        moved = np.array([offsets[i] + combined.correction(first[i].phi["general"][None])[0]
-                          for i in failed]).reshape(-1, 6)
+        phi = np.array([first[i].phi["general"] for i in failed]).reshape(len(failed), -1)
+        moved = compose_adjustment(offsets[failed], combined.correction(phi))
         held = held0.copy()
         held[failed] = [r.held for r in runner.run(moved, "always")]
         row["combined_1"] = held.mean()
@@ -69,8 +70,11 @@ def evaluate_object(name: str, config: RegraspConfig, trained: TrainedObject | N
         k = config.reps.components
         for r in range(1, config.reps.max_regrasps + 1):
             ids = list(chains)
-            moved = np.array([chains[i][0] + trained.policy.adjustment(
-                trained.policy.sample(rng), chains[i][1].phi["own"][:k]) for i in ids])
+            moved = compose_adjustment(
+                np.array([chains[i][0] for i in ids]).reshape(-1, 6),
+                np.array([trained.policy.adjustment(trained.policy.sample(rng),
+                                                    chains[i][1].phi["own"][:k])
+                          for i in ids]).reshape(-1, 6))
             results = runner.run(moved.reshape(-1, 6), "always")
             for i, o, res in zip(ids, moved, results, strict=True):
                 held[i] = res.held

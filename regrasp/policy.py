@@ -2,8 +2,9 @@
 
 A policy is a Gaussian N(μ, Σ) over θ, the 30 weights of ``W`` (6 × 5) in
 ``(x, y, z, α, β, γ) = W φ`` (seed 000 eq. 1), φ the 5 largest PCA components of the ST-HMP
-features of the failed grasp (whitened). Rewards (seed 001 §V-B): 0 the regrasp is predicted
-to fail, 0.5 predicted to hold but dropped while shaking, 1 held.
+features of the failed grasp (whitened), the adjustment made in that grasp's hand frame
+(:func:`~envs.regrasp_world.compose_adjustment`). Rewards (seed 001 §V-B): 0 the regrasp is
+predicted to fail, 0.5 predicted to hold but dropped while shaking, 1 held.
 """
 
 from __future__ import annotations
@@ -14,6 +15,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from envs.regrasp_world import compose_adjustment
 from gps.reps import reps_update
 from regrasp.config import REPSRunConfig
 
@@ -76,8 +78,8 @@ def learn_policy(grasp: Callable[[np.ndarray, bool], list[GraspOutcome]],
     """Learn one object's regrasp policy (seed 001 §V-B-1 procedure).
 
     A random grasp predicted to fail is followed by up to ``max_regrasps`` regrasps, each with
-    a fresh θ from the policy, the adjustment (from the previous grasp's features) adding to
-    the previous grasp; regrasping stops at a reward of 1. Every ``samples_per_update``
+    a fresh θ from the policy, the adjustment (from the previous grasp's features) made in the
+    previous grasp's hand frame; regrasping stops at a reward of 1. Every ``samples_per_update``
     regrasps the policy takes a REPS step. Grasps are batched (the chains advance one regrasp
     at a time together), so ``grasp`` can run them in parallel.
 
@@ -115,8 +117,10 @@ def learn_policy(grasp: Callable[[np.ndarray, bool], list[GraspOutcome]],
                 if not chains:
                     break
                 batch = [policy.sample(rng) for _ in chains]
-                moved = np.array([o + policy.adjustment(theta, out.phi)
-                                  for (o, out), theta in zip(chains, batch, strict=True)])
+                moved = compose_adjustment(
+                    np.array([o for o, _ in chains]),
+                    np.array([policy.adjustment(theta, out.phi)
+                              for (_, out), theta in zip(chains, batch, strict=True)]))
                 results = grasp(moved, True)
                 thetas += batch
                 rewards += [regrasp_reward(r) for r in results]

@@ -1,5 +1,6 @@
 import numpy as np
 
+from envs.regrasp_world import hand_position_error
 from regrasp.config import REPSRunConfig
 from regrasp.policy import GraspOutcome, LinearRegraspPolicy, learn_policy, regrasp_reward
 
@@ -12,20 +13,24 @@ def test_reward_levels():
 
 
 def test_reps_learns_a_toy_regrasp():
-    """Features reveal the grasp error; the grasp holds when the error is small."""
+    """Features reveal the hand-frame grasp error (as touch does), whatever the yaw; the
+    grasp holds when the error across the fingers is small. A search that adjusted grasps in
+    the world frame would need the yaw, which the features do not carry."""
     rng = np.random.default_rng(0)
     scale = np.array([0.01, 0.01, 0.01, 0.2, 0.2, 0.5])
 
     def grasp(offsets, regrasp):
         out = []
         for offset in offsets:
-            err = abs(offset[0] / scale[0])  # x decides; the other errors are harmless
-            out.append(GraspOutcome((offset / scale)[:5], bool(err < 1.0), bool(err < 0.5)))
+            hand = hand_position_error(offset) / scale[:3]
+            err = abs(hand[0])  # hand x decides; the other errors are harmless
+            phi = np.array([*hand, offset[3] / scale[3], offset[4] / scale[4]])
+            out.append(GraspOutcome(phi, bool(err < 1.0), bool(err < 0.5)))
         return out
 
     def random_grasps(n):
         o = rng.normal(0, scale, size=(n, 6))
-        o[:, 5] = 0.0
+        o[:, 3:5] = 0.0
         return o
 
     init = (0.005, 0.005, 0.005, 0.01, 0.01, 0.01)

@@ -1,7 +1,8 @@
 import numpy as np
 import pytest
+from scipy.spatial.transform import Rotation
 
-from envs.regrasp_world import EpisodeConfig, RegraspWorld
+from envs.regrasp_world import EpisodeConfig, RegraspWorld, compose_adjustment, hand_position_error
 
 
 @pytest.fixture(scope="module")
@@ -35,3 +36,22 @@ def test_same_grasp_same_record(box_world):
     offset = np.array([0.004, -0.003, 0.002, 0.05, -0.05, 0.3])
     a, b = box_world.run(offset, shake=False), box_world.run(offset, shake=False)
     np.testing.assert_array_equal(a.tactile, b.tactile)
+
+
+def test_adjustments_compose_in_the_hand_frame(box_world):
+    rng = np.random.default_rng(3)
+    offset = rng.normal(0.0, EpisodeConfig().noise_std)
+    adjust = np.array([0.004, -0.006, 0.002, 0.05, -0.08, 0.4])
+    pos, rot = box_world.grasp_pose(offset)
+    new_pos, new_rot = box_world.grasp_pose(compose_adjustment(offset, adjust))
+    turn = Rotation.from_euler("xyz", adjust[3:]).as_matrix()
+    np.testing.assert_allclose(new_pos, pos + rot @ adjust[:3], atol=1e-12)
+    np.testing.assert_allclose(new_rot, rot @ turn, atol=1e-12)
+    # the hand-frame error, undone in the hand frame, leaves the nominal position
+    back = np.concatenate([-hand_position_error(offset), np.zeros(3)])
+    np.testing.assert_allclose(compose_adjustment(offset, back)[:3], 0.0, atol=1e-12)
+    # batched as one by one; a zero adjustment changes nothing
+    batch = rng.normal(0.0, 0.01, (4, 6))
+    np.testing.assert_allclose(compose_adjustment(batch, np.zeros((4, 6))), batch, atol=1e-12)
+    np.testing.assert_allclose(compose_adjustment(batch, batch)[2],
+                               compose_adjustment(batch[2], batch[2]), atol=1e-12)
