@@ -10,6 +10,7 @@ Its state is plain tensors, so it saves with ``torch.save`` and loads with
 
 from __future__ import annotations
 
+import hashlib
 from dataclasses import dataclass
 from typing import Any
 
@@ -76,6 +77,17 @@ class GraspModel:
         """Whitened PCA features (N, components) of descriptors (N, D)."""
         basis = self.pca_basis[:components]
         return (X - self.pca_mean) @ basis.T
+
+    def fingerprint(self) -> str:
+        """A short hash of the fitted arrays, which changes with any refit.
+
+        A REPS checkpoint must resume on the features it was learned with.
+        """
+        h = hashlib.sha1()
+        for a in (self.dictionary, self.svm_coef, self.pca_mean, self.pca_basis):
+            h.update(np.ascontiguousarray(a, dtype=np.float64).tobytes())
+        h.update(repr(float(self.svm_intercept)).encode())
+        return h.hexdigest()[:16]
 
     def state_dict(self) -> dict[str, Any]:
         """Plain tensors and numbers (``torch.load(weights_only=True)`` safe)."""

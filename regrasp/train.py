@@ -28,8 +28,8 @@ from regrasp.model import GraspModel
 from regrasp.policy import GraspOutcome, LinearRegraspPolicy, learn_policy
 from regrasp.runner import GraspRunner
 
-__all__ = ["TrainedObject", "fitted_model", "load_trained", "plot_curve", "save_trained",
-           "train_object"]
+__all__ = ["TrainedObject", "fitted_model", "load_checkpoint", "load_trained", "plot_curve",
+           "save_checkpoint", "save_trained", "train_object"]
 
 
 @dataclass
@@ -75,19 +75,11 @@ def train_object(name: str, config: RegraspConfig, data_dir: Path, grasps: int =
     noise = np.asarray(episode.noise_std)
     start_state = None
     if checkpoint_path is not None and checkpoint_path.is_file():
-        saved: dict[str, Any] = torch.load(checkpoint_path, weights_only=True)
-        start_state = (LinearRegraspPolicy(saved["mean"].numpy(), saved["cov"].numpy()),
-                       list(saved["curve"]))
-        grasp_rng.bit_generator.state = json.loads(saved["grasp_rng"])
-        policy_rng.bit_generator.state = json.loads(saved["policy_rng"])
+        start_state = load_checkpoint(checkpoint_path, model, grasp_rng, policy_rng)
 
     def checkpoint(policy: LinearRegraspPolicy, curve: list[float]) -> None:
-        if checkpoint_path is None:
-            return
-        atomic_torch_save(checkpoint_path, {
-            "mean": torch.from_numpy(policy.mean), "cov": torch.from_numpy(policy.cov),
-            "curve": list(curve), "grasp_rng": json.dumps(grasp_rng.bit_generator.state),
-            "policy_rng": json.dumps(policy_rng.bit_generator.state)})
+        if checkpoint_path is not None:
+            save_checkpoint(checkpoint_path, policy, curve, model, grasp_rng, policy_rng)
 
     with GraspRunner(episode, {name: model}, name, workers) as runner:
         def grasp(offsets: np.ndarray, regrasp: bool) -> list[GraspOutcome]:
@@ -103,6 +95,41 @@ def train_object(name: str, config: RegraspConfig, data_dir: Path, grasps: int =
                                      config.reps, policy_rng, progress, start_state,
                                      checkpoint)
     return TrainedObject(name, model, policy, curve, time.perf_counter() - start)
+
+
+def save_checkpoint(path: Path, policy: LinearRegraspPolicy, curve: list[float],
+                    model: GraspModel, grasp_rng: np.random.Generator,
+                    policy_rng: np.random.Generator) -> None:
+    """Write a REPS search's state atomically.
+
+    It holds the policy, the curve, the grasp model's fingerprint and both generators, so a
+    resumed search continues bit for bit.
+    """
+    atomic_torch_save(path, {
+        "mean": torch.from_numpy(policy.mean), "cov": torch.from_numpy(policy.cov),
+        "curve": list(curve), "model": model.fingerprint(),
+        "grasp_rng": json.dumps(grasp_rng.bit_generator.state),
+        "policy_rng": json.dumps(policy_rng.bit_generator.state)})
+
+
+def load_checkpoint(path: Path, model: GraspModel, grasp_rng: np.random.Generator,
+                    policy_rng: np.random.Generator,
+                    ) -> tuple[LinearRegraspPolicy, list[float]]:
+    """Read :func:`save_checkpoint`'s file into the generators; return the policy and curve.
+
+    Raises:
+        ValueError: The search was learned on another grasp model (the data set grew or the
+            feature settings changed), whose features its weights do not fit.
+    """
+    saved: dict[str, Any] = torch.load(path, weights_only=True)
+    if saved.get("model", model.fingerprint()) != model.fingerprint():
+        raise ValueError(f"{path} was learned with another grasp model than the one fitted "
+                         "now (the data set or the feature settings changed); delete it to "
+                         "start the search again, or restore the data set")
+    grasp_rng.bit_generator.state = json.loads(saved["grasp_rng"])
+    policy_rng.bit_generator.state = json.loads(saved["policy_rng"])
+    return (LinearRegraspPolicy(saved["mean"].numpy(), saved["cov"].numpy()),
+            list(saved["curve"]))
 
 
 def fitted_model(data_dirs: Sequence[Path], config: RegraspConfig,

@@ -10,8 +10,10 @@ from test_predictor import _synthetic
 from envs.regrasp_world import EpisodeConfig
 from regrasp.evaluate import markdown_table, read_rows, write_row
 from regrasp.model import GraspModel
+from regrasp.policy import LinearRegraspPolicy
 from regrasp.runner import GraspRunner
 from regrasp.sthmp import STHMPConfig
+from regrasp.train import load_checkpoint, save_checkpoint
 
 _CFG = STHMPConfig(atoms=20, ksvd_iterations=3, training_patches=2000)
 
@@ -55,3 +57,23 @@ def test_table_from_rows(tmp_path):
     table = markdown_table(read_rows(tmp_path))
     assert "| box | 10 | 50.0 | 80.0 | 90.0 | 100.0 | 85.0 | 70.0 |" in table
     assert "| novel | 10 | 40.0 | – | – | – | 60.0 | 90.0 |" in table
+
+
+def test_a_reps_checkpoint_resumes_only_on_its_own_grasp_model(tmp_path):
+    data = _synthetic(n=60)
+    model = GraspModel.fit(data, _CFG, components=5, seed=0)
+    refit = GraspModel.fit(data, _CFG, components=5, seed=1)  # another dictionary
+    assert model.fingerprint() == GraspModel.from_state_dict(model.state_dict(),
+                                                             _CFG).fingerprint()
+    assert refit.fingerprint() != model.fingerprint()
+    policy = LinearRegraspPolicy.initial(5, (0.003,) * 6)
+    g, p = np.random.default_rng(1), np.random.default_rng(2)
+    g.normal(size=3)
+    path = tmp_path / "obj.reps.pt"
+    save_checkpoint(path, policy, [0.1, 0.2], model, g, p)
+    g2, p2 = np.random.default_rng(), np.random.default_rng()
+    again, curve = load_checkpoint(path, model, g2, p2)
+    assert curve == [0.1, 0.2] and g2.normal() == g.normal() and p2.normal() == p.normal()
+    np.testing.assert_array_equal(again.cov, policy.cov)
+    with pytest.raises(ValueError, match="another grasp model"):
+        load_checkpoint(path, refit, g2, p2)
