@@ -6,6 +6,7 @@ Subcommands:
     train      an object's grasp model and REPS regrasp policy, with its learning curve
     distill    the combined network from the trained policies (Adam via TorchPolicyOpt, LM)
     eval       seed 000 Table 1: success after 0-3 regrasps and after 1 combined regrasp
+    probe      how much of the grasp error the policy features carry (a linear-policy ceiling)
 """
 
 from __future__ import annotations
@@ -14,6 +15,9 @@ import argparse
 import dataclasses
 from pathlib import Path
 
+import numpy as np
+
+from envs.regrasp_world import compose_adjustment
 from gps.utils.config import load_yaml
 from gps.utils.io import atomic_write_text
 from regrasp.combined import distill, load_combined, save_combined
@@ -21,7 +25,9 @@ from regrasp.config import RegraspConfig
 from regrasp.data import collect, load_dataset
 from regrasp.evaluate import evaluate_object, markdown_table, read_rows, write_row
 from regrasp.predictor import FeatureExtractor, cross_validate, modality_features
-from regrasp.train import load_trained, plot_curve, save_trained, train_object
+from regrasp.probe import error_r2, least_squares_policy
+from regrasp.runner import GraspRunner
+from regrasp.train import fitted_model, load_trained, plot_curve, save_trained, train_object
 
 __all__ = ["add_arguments", "run"]
 
@@ -66,6 +72,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     e.add_argument("--policies", type=Path, default=_POLICIES)
     e.add_argument("--out", type=Path, default=Path("runs/regrasp/eval"),
                    help="one CSV per object; the table covers every CSV there")
+    q = sub.add_parser("probe", help="R² of the grasp error from the PCA features, and the "
+                       "least-squares linear policy in the simulator")
+    q.add_argument("--object", required=True, choices=("cylinder", "box", "ball", "novel"))
+    q.add_argument("--data", type=Path, default=None, help="data set (default runs/regrasp/OBJECT)")
+    q.add_argument("--components", type=int, nargs="+", default=[5, 10, 20])
+    q.add_argument("--simulate", type=int, default=0, metavar="N",
+                   help="regrasp N failed grasps with the least-squares policy (reps.components "
+                        "inputs), always shaken")
+    q.add_argument("--workers", type=int, default=1, help="simulator processes")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -102,6 +117,8 @@ def run(args: argparse.Namespace) -> int:
         atomic_write_text(args.out / "table.md", table + "\n")
         print(table)
         return 0
+    if args.action == "probe":
+        return _probe(args, config)
     if args.action == "collect":
         out = args.out or Path("runs/regrasp") / args.object
         collect(config.episode_for(args.object), args.grasps, out, seed=args.seed,
@@ -127,4 +144,30 @@ def run(args: argparse.Namespace) -> int:
     print("|---|" + "---|" * len(sizes))
     for key, label in _ROWS:
         print(f"| {label} | " + " | ".join(f"{100 * results[n][key]:.1f}" for n in sizes) + " |")
+    return 0
+
+
+def _probe(args: argparse.Namespace, config: RegraspConfig) -> int:
+    data_dir = args.data or Path("runs/regrasp") / args.object
+    data = load_dataset(data_dir)
+    model = fitted_model([data_dir], config, data_dir)
+    failed = ~data.success
+    phi = model.phi(model.descriptors(data.tactile[failed]))
+    offsets = data.offset[failed]
+    print(f"{args.object}: {int(failed.sum())} failed grasps of {len(failed)}; out-of-fold R² of "
+          "the hand-frame error from k PCA features")
+    print("| k | x | y | z | roll | pitch | yaw |\n|---|---|---|---|---|---|---|")
+    for k in args.components:
+        r2 = error_r2(phi[:, :k], offsets, seed=config.seed)
+        print(f"| {k} | " + " | ".join(f"{v:.2f}" for v in r2) + " |")
+    if args.simulate:
+        k, n = config.reps.components, min(args.simulate, len(offsets))
+        W = least_squares_policy(phi[:, :k], offsets)
+        with GraspRunner(config.episode_for(args.object), {"own": model}, "own",
+                         args.workers) as runner:
+            results = runner.run(compose_adjustment(offsets[:n], phi[:n, :k] @ W.T), "always")
+        held = np.mean([r.held for r in results])
+        stable = np.mean([r.stable["own"] for r in results])
+        print(f"least-squares linear policy ({k} features, fitted on all failed grasps) on the "
+              f"first {n}: held {100 * held:.1f} %, predicted stable {100 * stable:.1f} %")
     return 0

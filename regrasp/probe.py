@@ -1,0 +1,53 @@
+"""Do the policy's features carry the grasp error? A ceiling for linear regrasp policies.
+
+A regrasp policy can only undo what its features reveal. In simulation the error of every
+grasp is known, so two cheap checks bound what REPS can reach with a given feature set:
+
+- :func:`error_r2`: cross-validated R² of a ridge map from the first ``k`` PCA features of
+  the failed grasps to the adjustment that would undo each of them exactly
+  (:func:`undo_adjustment`, in the hand frame the policies act in);
+- :func:`least_squares_policy`: that map fitted on all failed grasps, a linear policy with
+  privileged supervision (REPS sees rewards only), to be run in the simulator
+  (``gps regrasp probe --simulate N``).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+from sklearn.linear_model import Ridge
+from sklearn.model_selection import KFold
+
+from envs.regrasp_world import hand_position_error
+
+__all__ = ["error_r2", "least_squares_policy", "undo_adjustment"]
+
+_ALPHA = 1.0
+"""Ridge strength on whitened features (unit variance each, hundreds of samples)."""
+
+
+def undo_adjustment(offsets: np.ndarray) -> np.ndarray:
+    """The hand-frame adjustments (N, 6) that bring grasps ``offsets`` (N, 6) to nominal."""
+    offsets = np.asarray(offsets, dtype=np.float64).reshape(-1, 6)
+    turn = Rotation.from_euler("xyz", offsets[:, 3:]).inv().as_euler("xyz")
+    return np.concatenate([-hand_position_error(offsets), turn], axis=1)
+
+
+def least_squares_policy(phi: np.ndarray, offsets: np.ndarray) -> np.ndarray:
+    """Weights W (6, k) of the ridge fit ``W φ ≈ undo_adjustment(offset)``, no intercept."""
+    fit = Ridge(alpha=_ALPHA, fit_intercept=False).fit(phi, undo_adjustment(offsets))
+    return np.asarray(fit.coef_)
+
+
+def error_r2(phi: np.ndarray, offsets: np.ndarray, folds: int = 5, seed: int = 0
+             ) -> np.ndarray:
+    """Out-of-fold R² (6,) of :func:`least_squares_policy` per adjustment dimension.
+
+    The dimensions are x, y, z, roll, pitch, yaw; 0 means the features say nothing about
+    that error.
+    """
+    target = undo_adjustment(offsets)
+    pred = np.zeros_like(target)
+    for train, test in KFold(folds, shuffle=True, random_state=seed).split(phi):
+        pred[test] = phi[test] @ least_squares_policy(phi[train], offsets[train]).T
+    return np.asarray(1.0 - np.mean((pred - target)**2, axis=0) / np.var(target, axis=0))

@@ -1,0 +1,23 @@
+import numpy as np
+
+from envs.regrasp_world import compose_adjustment
+from regrasp.probe import error_r2, least_squares_policy, undo_adjustment
+
+
+def test_undo_adjustment_returns_every_grasp_to_nominal():
+    offsets = np.random.default_rng(0).normal(0.0, [0.01] * 3 + [0.17, 0.17, 1.0], (50, 6))
+    np.testing.assert_allclose(compose_adjustment(offsets, undo_adjustment(offsets)), 0.0,
+                               atol=1e-12)
+
+
+def test_r2_sees_an_error_the_features_carry_and_not_one_they_do_not():
+    rng = np.random.default_rng(1)
+    offsets = rng.normal(0.0, [0.01] * 3 + [0.17, 0.17, 1.0], (400, 6))
+    target = undo_adjustment(offsets)
+    # features: the hand-frame x error (scaled, noisy) and pure noise
+    phi = np.column_stack([target[:, 0] / 0.01 + 0.3 * rng.normal(size=400),
+                           rng.normal(size=(400, 4))])
+    r2 = error_r2(phi, offsets)
+    assert r2[0] > 0.85 and np.all(r2[1:] < 0.05)
+    W = least_squares_policy(phi, offsets)
+    assert W.shape == (6, 5) and abs(W[0, 0] - 0.01 / 1.09) < 1e-3  # 1/(1 + 0.3²) shrinkage
