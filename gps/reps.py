@@ -11,6 +11,11 @@ minimised over η > 0 with bounded L-BFGS-B; the sample weights are dᵢ = exp((
 and the new Gaussian is their weighted maximum-likelihood fit (with the unbiased weighted
 covariance normaliser Z = Σd − Σd²/Σd), plus a ridge so a rank-deficient batch still gives
 a valid covariance. Pure numpy/scipy: no simulator.
+
+:func:`reps_linear_gaussian_update` is the same step for a policy that explores in its
+actions rather than its parameters: ``a ~ N(W s, Σ)`` for a context ``s`` (contextual REPS,
+Kupcsik et al. 2013; Deisenroth et al. 2013 §2.4.3), whose weighted ML fit is a weighted
+linear regression of the actions on the contexts.
 """
 
 from __future__ import annotations
@@ -18,7 +23,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.optimize import minimize
 
-__all__ = ["reps_dual", "reps_update", "reps_weights"]
+__all__ = ["reps_dual", "reps_linear_gaussian_update", "reps_update", "reps_weights"]
 
 
 def reps_dual(eta: float, R: np.ndarray, epsilon: float) -> tuple[float, float]:
@@ -94,3 +99,39 @@ def reps_update(theta: np.ndarray, R: np.ndarray, epsilon: float,
     cov = (d[:, None] * diff).T @ diff / max(Z, 1e-12)
     cov = 0.5 * (cov + cov.T) + np.diag(np.broadcast_to(ridge, (theta.shape[1],)))
     return mu, cov, eta
+
+
+def reps_linear_gaussian_update(contexts: np.ndarray, actions: np.ndarray, R: np.ndarray,
+                                epsilon: float, ridge: np.ndarray | float = 1e-6,
+                                regularization: float = 1e-6,
+                                ) -> tuple[np.ndarray, np.ndarray, float]:
+    """One REPS update of a linear-Gaussian policy ``a ~ N(W s, Σ)`` from its samples.
+
+    The REPS weights dᵢ of the returns (as :func:`reps_update`) weight a least-squares fit of
+    the actions on the contexts, ``W = (Sᵀ D S + λI)⁻¹ Sᵀ D A``, and Σ is the weighted
+    covariance of the residuals (normaliser Z = 1 − Σd² for weights summing to 1). Each sample
+    informs the policy through the action it took in its own context, not through the
+    parameters it drew, so a d·k-weight map learns from fewer samples than a search over those
+    weights would need.
+
+    Args:
+        contexts: Contexts sᵢ (N, k).
+        actions: Actions aᵢ (N, d) taken by the old policy in them.
+        R: Returns (N,).
+        epsilon: KL bound ε.
+        ridge: Added to Σ's diagonal, scalar or (d,).
+        regularization: λ, for a batch whose weighted contexts do not span k dimensions.
+
+    Returns:
+        New W (d, k), new Σ (d, d), and η*.
+    """
+    S = np.asarray(contexts, dtype=np.float64)
+    A = np.asarray(actions, dtype=np.float64)
+    d, eta = reps_weights(R, epsilon)
+    Sd = S * d[:, None]
+    W = np.linalg.solve(S.T @ Sd + regularization * np.eye(S.shape[1]), Sd.T @ A).T
+    res = A - S @ W.T
+    Z = 1.0 - float(d @ d)
+    cov = (d[:, None] * res).T @ res / max(Z, 1e-12)
+    cov = 0.5 * (cov + cov.T) + np.diag(np.broadcast_to(ridge, (A.shape[1],)))
+    return W, cov, eta

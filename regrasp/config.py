@@ -43,6 +43,15 @@ class REPSRunConfig:
     of yaw for 5; ten times the grasp noise made almost every first regrasp fail)."""
     min_std: float = 1e-3
     """Floor added to the covariance diagonal (relative to init_std²)."""
+    exploration: str = "parameter"
+    """``parameter``: a Gaussian over the 30 weights (seed 001 §IV-B); ``action``: Gaussian
+    noise on the adjustment and a weighted-regression update (contextual REPS), see
+    :class:`~regrasp.policy.LinearRegraspPolicy`."""
+
+    def __post_init__(self) -> None:
+        if self.exploration not in ("parameter", "action"):
+            raise ValueError(f"reps.exploration must be 'parameter' or 'action', got "
+                             f"{self.exploration!r}")
 
 
 @dataclass(frozen=True)

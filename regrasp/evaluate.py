@@ -72,8 +72,7 @@ def evaluate_object(name: str, config: RegraspConfig, trained: TrainedObject | N
             ids = list(chains)
             moved = compose_adjustment(
                 np.array([chains[i][0] for i in ids]).reshape(-1, 6),
-                np.array([trained.policy.adjustment(trained.policy.sample(rng),
-                                                    chains[i][1].phi["own"][:k])
+                np.array([trained.policy.explore(chains[i][1].phi["own"][:k], rng)[0]
                           for i in ids]).reshape(-1, 6))
             results = runner.run(moved.reshape(-1, 6), "always")
             for i, o, res in zip(ids, moved, results, strict=True):

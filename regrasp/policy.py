@@ -16,10 +16,11 @@ from typing import NamedTuple
 import numpy as np
 
 from envs.regrasp_world import compose_adjustment
-from gps.reps import reps_update
+from gps.reps import reps_linear_gaussian_update, reps_update
 from regrasp.config import REPSRunConfig
 
-__all__ = ["GraspOutcome", "LinearRegraspPolicy", "learn_policy", "regrasp_reward"]
+__all__ = ["EXPLORATIONS", "GraspOutcome", "LinearRegraspPolicy", "learn_policy",
+           "regrasp_reward"]
 
 
 class GraspOutcome(NamedTuple):
@@ -40,32 +41,76 @@ def regrasp_reward(outcome: GraspOutcome) -> float:
     return 1.0 if outcome.held else 0.5
 
 
+EXPLORATIONS = ("parameter", "action")
+
+
 @dataclass
 class LinearRegraspPolicy:
-    """Gaussian over the weights of a linear map from features (n,) to a 6-DoF adjustment.
+    """A linear map W (6 × n) from features (n,) to a 6-DoF adjustment, and its exploration.
+
+    ``exploration="parameter"`` (the seed's): a Gaussian over θ, W's 6·n weights; each
+    regrasp draws θ ~ N(μ, Σ) and adjusts by ``W_θ φ``. ``"action"``: each regrasp adjusts by
+    ``W φ + ε``, ε ~ N(0, Σ) (6-D), and the update is the weighted regression of
+    :func:`~gps.reps.reps_linear_gaussian_update`. Both start with the same adjustment spread
+    for whitened features.
 
     Attributes:
-        mean: μ (6·n,), row-major ``W``.
-        cov: Σ (6·n, 6·n).
+        mean: μ, row-major ``W`` (6·n,).
+        cov: Σ, (6·n, 6·n) over the weights or (6, 6) over the adjustment.
+        exploration: ``"parameter"`` or ``"action"``.
     """
 
     mean: np.ndarray
     cov: np.ndarray
+    exploration: str = "parameter"
+
+    def __post_init__(self) -> None:
+        if self.exploration not in EXPLORATIONS:
+            raise ValueError(f"exploration must be one of {EXPLORATIONS}, "
+                             f"got {self.exploration!r}")
 
     @classmethod
-    def initial(cls, components: int, init_std: tuple[float, ...]) -> LinearRegraspPolicy:
-        """Zero mean and a diagonal covariance with ``init_std[k]`` for output k's weights."""
-        std = np.repeat(np.asarray(init_std, dtype=np.float64), components)
-        return cls(np.zeros(6 * components), np.diag(std**2))
+    def initial(cls, components: int, init_std: tuple[float, ...],
+                exploration: str = "parameter") -> LinearRegraspPolicy:
+        """W = 0 and a diagonal Σ.
 
-    def sample(self, rng: np.random.Generator) -> np.ndarray:
-        """θ ~ N(μ, Σ), (6·n,)."""
-        return rng.multivariate_normal(self.mean, self.cov)
+        Σ gives each of output k's weights the std ``init_std[k]``, or the adjustment the
+        matching std ``√n · init_std[k]`` (unit-variance features).
+        """
+        std = np.asarray(init_std, dtype=np.float64)
+        if exploration == "action":
+            return cls(np.zeros(6 * components), np.diag(components * std**2), exploration)
+        return cls(np.zeros(6 * components), np.diag(np.repeat(std, components)**2),
+                   exploration)
 
-    @staticmethod
-    def adjustment(theta: np.ndarray, phi: np.ndarray) -> np.ndarray:
-        """``W φ`` (6,) for weights θ (6·n,) and features φ (n,)."""
-        return theta.reshape(6, -1) @ phi
+    @property
+    def W(self) -> np.ndarray:
+        """The mean map (6, n)."""
+        return self.mean.reshape(6, -1)
+
+    def explore(self, phi: np.ndarray, rng: np.random.Generator
+                ) -> tuple[np.ndarray, np.ndarray]:
+        """A sampled adjustment (6,) for features φ (n,), and the sample the update uses.
+
+        The sample is the drawn weights θ (6·n,), or the adjustment itself.
+        """
+        if self.exploration == "action":
+            a = self.W @ phi + rng.multivariate_normal(np.zeros(6), self.cov)
+            return a, a
+        theta = rng.multivariate_normal(self.mean, self.cov)
+        return theta.reshape(6, -1) @ phi, theta
+
+    def updated(self, samples: np.ndarray, phis: np.ndarray, rewards: np.ndarray,
+                epsilon: float, ridge: np.ndarray) -> LinearRegraspPolicy:
+        """The REPS update from ``explore``'s samples (N, ·), features (N, n), rewards (N,).
+
+        ``ridge`` (Σ's size) floors Σ's diagonal.
+        """
+        if self.exploration == "action":
+            W, cov, _ = reps_linear_gaussian_update(phis, samples, rewards, epsilon, ridge)
+            return LinearRegraspPolicy(W.ravel(), cov, "action")
+        mean, cov, _ = reps_update(samples, rewards, epsilon, ridge)
+        return LinearRegraspPolicy(mean, cov, "parameter")
 
 
 def learn_policy(grasp: Callable[[np.ndarray, bool], list[GraspOutcome]],
@@ -98,15 +143,20 @@ def learn_policy(grasp: Callable[[np.ndarray, bool], list[GraspOutcome]],
     Returns:
         The final policy and the mean reward of each batch (the learning curve).
     """
-    policy = LinearRegraspPolicy.initial(config.components, config.init_std)
+    policy = LinearRegraspPolicy.initial(config.components, config.init_std, config.exploration)
     ridge = config.min_std**2 * np.diag(policy.cov)
     N = config.samples_per_update
     curve: list[float] = []
     if start is not None:
-        policy, curve = LinearRegraspPolicy(start[0].mean.copy(), start[0].cov.copy()), \
-            list(start[1])
+        if start[0].exploration != config.exploration:
+            raise ValueError(f"cannot resume a {start[0].exploration}-exploring search with "
+                             f"reps.exploration={config.exploration!r}")
+        policy = LinearRegraspPolicy(start[0].mean.copy(), start[0].cov.copy(),
+                                     start[0].exploration)
+        curve = list(start[1])
     for update in range(len(curve), config.updates):
-        thetas: list[np.ndarray] = []
+        samples: list[np.ndarray] = []
+        phis: list[np.ndarray] = []
         rewards: list[float] = []
         while len(rewards) < N:
             offsets = random_grasps(max(N - len(rewards), 4))
@@ -116,19 +166,18 @@ def learn_policy(grasp: Callable[[np.ndarray, bool], list[GraspOutcome]],
                 chains = chains[:N - len(rewards)]
                 if not chains:
                     break
-                batch = [policy.sample(rng) for _ in chains]
-                moved = compose_adjustment(
-                    np.array([o for o, _ in chains]),
-                    np.array([policy.adjustment(theta, out.phi)
-                              for (_, out), theta in zip(chains, batch, strict=True)]))
+                drawn = [policy.explore(out.phi, rng) for _, out in chains]
+                moved = compose_adjustment(np.array([o for o, _ in chains]),
+                                           np.array([a for a, _ in drawn]))
                 results = grasp(moved, True)
-                thetas += batch
+                samples += [x for _, x in drawn]
+                phis += [out.phi for _, out in chains]
                 rewards += [regrasp_reward(r) for r in results]
                 chains = [(o, r) for o, r in zip(moved, results, strict=True)
                           if regrasp_reward(r) < 1.0]
         R = np.array(rewards)
         curve.append(float(R.mean()))
-        policy.mean, policy.cov, _ = reps_update(np.array(thetas), R, config.epsilon, ridge)
+        policy = policy.updated(np.array(samples), np.array(phis), R, config.epsilon, ridge)
         if checkpoint is not None:
             checkpoint(policy, curve)
         if progress is not None:

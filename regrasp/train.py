@@ -44,7 +44,7 @@ class TrainedObject:
 
     def correction(self, phi: np.ndarray) -> np.ndarray:
         """The mean policy's adjustments (N, 6) for PCA features (N, ≥ 5)."""
-        W = self.policy.mean.reshape(6, -1)
+        W = self.policy.W
         return phi[:, :W.shape[1]] @ W.T
 
 
@@ -107,7 +107,7 @@ def save_checkpoint(path: Path, policy: LinearRegraspPolicy, curve: list[float],
     """
     atomic_torch_save(path, {
         "mean": torch.from_numpy(policy.mean), "cov": torch.from_numpy(policy.cov),
-        "curve": list(curve), "model": model.fingerprint(),
+        "exploration": policy.exploration, "curve": list(curve), "model": model.fingerprint(),
         "grasp_rng": json.dumps(grasp_rng.bit_generator.state),
         "policy_rng": json.dumps(policy_rng.bit_generator.state)})
 
@@ -128,8 +128,8 @@ def load_checkpoint(path: Path, model: GraspModel, grasp_rng: np.random.Generato
                          "start the search again, or restore the data set")
     grasp_rng.bit_generator.state = json.loads(saved["grasp_rng"])
     policy_rng.bit_generator.state = json.loads(saved["policy_rng"])
-    return (LinearRegraspPolicy(saved["mean"].numpy(), saved["cov"].numpy()),
-            list(saved["curve"]))
+    return (LinearRegraspPolicy(saved["mean"].numpy(), saved["cov"].numpy(),
+                                saved.get("exploration", "parameter")), list(saved["curve"]))
 
 
 def fitted_model(data_dirs: Sequence[Path], config: RegraspConfig,
@@ -156,7 +156,8 @@ def save_trained(trained: TrainedObject, path: Path, config: RegraspConfig) -> N
     """Write a trained object atomically (plain tensors, ``weights_only`` loadable)."""
     state = {"name": trained.name, "model": trained.model.state_dict(),
              "mean": torch.from_numpy(trained.policy.mean),
-             "cov": torch.from_numpy(trained.policy.cov), "curve": list(trained.curve),
+             "cov": torch.from_numpy(trained.policy.cov),
+             "exploration": trained.policy.exploration, "curve": list(trained.curve),
              "seconds": trained.seconds, "reps": to_dict(config.reps)}
     atomic_torch_save(path, state)
 
@@ -164,7 +165,8 @@ def save_trained(trained: TrainedObject, path: Path, config: RegraspConfig) -> N
 def load_trained(path: Path, config: RegraspConfig) -> TrainedObject:
     """Read what :func:`save_trained` wrote."""
     state: dict[str, Any] = torch.load(path, weights_only=True)
-    policy = LinearRegraspPolicy(state["mean"].numpy(), state["cov"].numpy())
+    policy = LinearRegraspPolicy(state["mean"].numpy(), state["cov"].numpy(),
+                                 state.get("exploration", "parameter"))
     return TrainedObject(state["name"], GraspModel.from_state_dict(state["model"],
                                                                    config.features),
                          policy, list(state["curve"]), float(state["seconds"]))

@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from gps.reps import reps_dual, reps_update, reps_weights
+from gps.reps import reps_dual, reps_linear_gaussian_update, reps_update, reps_weights
 
 
 def _gauss_kl(mu1, S1, mu0, S0):
@@ -67,3 +67,28 @@ def test_discrete_rewards_rank_deficient():
     assert np.all(np.isfinite(mu)) and eta > 0
     with pytest.raises(ValueError):
         reps_weights(R, 0.0)
+
+
+def test_linear_gaussian_update_is_the_weighted_least_squares_fit():
+    rng = np.random.default_rng(4)
+    S, A, R = rng.normal(size=(80, 3)), rng.normal(size=(80, 2)), rng.normal(size=80)
+    W, cov, _ = reps_linear_gaussian_update(S, A, R, 0.8, ridge=0.0, regularization=0.0)
+    d, _ = reps_weights(R, 0.8)
+    w = np.sqrt(d)[:, None]
+    ref = np.linalg.lstsq(S * w, A * w, rcond=None)[0].T  # another way: scaled rows
+    np.testing.assert_allclose(W, ref, atol=1e-10)
+    res = A - S @ ref.T
+    np.testing.assert_allclose(cov, (d[:, None] * res).T @ res / (1 - d @ d), atol=1e-10)
+
+
+def test_linear_gaussian_policy_learns_a_context_dependent_action():
+    """Return is high when a ≈ −2 s; the learned map approaches W = −2 I."""
+    rng = np.random.default_rng(5)
+    W, cov = np.zeros((2, 2)), np.eye(2)
+    for _ in range(25):
+        S = rng.normal(size=(100, 2))
+        A = S @ W.T + rng.multivariate_normal(np.zeros(2), cov, 100)
+        R = -np.sum((A + 2 * S)**2, axis=1)
+        W, cov, _ = reps_linear_gaussian_update(S, A, R, 1.0, ridge=1e-6)
+    np.testing.assert_allclose(W, -2 * np.eye(2), atol=0.15)
+    assert np.all(np.linalg.eigvalsh(cov) < 0.1)

@@ -1,4 +1,5 @@
 import numpy as np
+import pytest
 
 from envs.regrasp_world import hand_position_error
 from regrasp.config import REPSRunConfig
@@ -12,7 +13,8 @@ def test_reward_levels():
     assert regrasp_reward(GraspOutcome(phi, True, True)) == 1.0
 
 
-def test_reps_learns_a_toy_regrasp():
+@pytest.mark.parametrize("exploration", ["parameter", "action"])
+def test_reps_learns_a_toy_regrasp(exploration):
     """Features reveal the hand-frame grasp error (as touch does), whatever the yaw; the
     grasp holds when the error across the fingers is small. A search that adjusted grasps in
     the world frame would need the yaw, which the features do not carry."""
@@ -34,16 +36,18 @@ def test_reps_learns_a_toy_regrasp():
         return o
 
     init = (0.005, 0.005, 0.005, 0.01, 0.01, 0.01)
-    cfg = REPSRunConfig(updates=6, samples_per_update=100, init_std=init)
+    cfg = REPSRunConfig(updates=6, samples_per_update=100, init_std=init,
+                        exploration=exploration)
     policy, curve = learn_policy(grasp, random_grasps, cfg, np.random.default_rng(1))
     assert len(curve) == 6
     assert np.mean(curve[-2:]) > curve[0] + 0.2
-    W = policy.mean.reshape(6, 5)
-    assert W[0, 0] < 0  # the learned map undoes the x error (its ideal is −scale[0])
-    assert isinstance(policy, LinearRegraspPolicy)
+    assert policy.W[0, 0] < 0  # the learned map undoes the x error (its ideal is −scale[0])
+    assert policy.exploration == exploration
+    assert policy.cov.shape == ((6, 6) if exploration == "action" else (30, 30))
 
 
-def test_a_search_resumed_from_its_checkpoint_ends_where_an_unbroken_one_does():
+@pytest.mark.parametrize("exploration", ["parameter", "action"])
+def test_a_search_resumed_from_its_checkpoint_ends_where_an_unbroken_one_does(exploration):
     scale = np.array([0.01, 0.01, 0.01, 0.2, 0.2, 0.5])
 
     def grasp(offsets, regrasp):
@@ -55,12 +59,14 @@ def test_a_search_resumed_from_its_checkpoint_ends_where_an_unbroken_one_does():
         saved = []
 
         def checkpoint(policy, curve):  # what train_object writes: policy, curve, generators
-            saved.append((LinearRegraspPolicy(policy.mean.copy(), policy.cov.copy()),
+            saved.append((LinearRegraspPolicy(policy.mean.copy(), policy.cov.copy(),
+                                              policy.exploration),
                           list(curve), grasp_rng.bit_generator.state,
                           policy_rng.bit_generator.state))
 
         cfg = REPSRunConfig(updates=updates, samples_per_update=40,
-                            init_std=(0.005, 0.005, 0.005, 0.01, 0.01, 0.01))
+                            init_std=(0.005, 0.005, 0.005, 0.01, 0.01, 0.01),
+                            exploration=exploration)
         result = learn_policy(grasp, lambda n: grasp_rng.normal(0, scale, (n, 6)), cfg,
                               policy_rng, start=start, checkpoint=checkpoint)
         return result, saved
@@ -74,3 +80,13 @@ def test_a_search_resumed_from_its_checkpoint_ends_where_an_unbroken_one_does():
     assert resumed_curve == whole_curve and len(whole_curve) == 4
     np.testing.assert_array_equal(resumed.mean, whole.mean)
     np.testing.assert_array_equal(resumed.cov, whole.cov)
+
+
+def test_a_search_does_not_resume_with_the_other_exploration():
+    cfg = REPSRunConfig(updates=2, exploration="action")
+    start = (LinearRegraspPolicy.initial(5, cfg.init_std, "parameter"), [0.1])
+    with pytest.raises(ValueError, match="parameter-exploring"):
+        learn_policy(lambda o, r: [], lambda n: np.zeros((n, 6)), cfg,
+                     np.random.default_rng(0), start=start)
+    with pytest.raises(ValueError, match="exploration"):
+        REPSRunConfig(exploration="weights")
