@@ -59,7 +59,7 @@ class GraspModel:
         """Fit the dictionary, the SVM on ``data.success`` and a ``components``-PCA."""
         extractor = FeatureExtractor.fit(data, config, seed=seed)
         X = _descriptors(data.tactile, extractor.dictionary, config)
-        svm = LinearSVC(C=1.0, max_iter=10000).fit(X, data.success)
+        svm = LinearSVC(C=1.0, max_iter=10000, random_state=seed).fit(X, data.success)
         pca = PCA(min(components, *X.shape), random_state=seed).fit(X)
         basis = pca.components_ / np.sqrt(np.maximum(pca.explained_variance_, 1e-12))[:, None]
         return cls(config, extractor.dictionary, svm.coef_[0].astype(np.float64),

@@ -95,7 +95,7 @@ def cross_validate(X: np.ndarray, y: np.ndarray, folds: int = 5, seed: int = 0) 
     """Mean accuracy of ``LinearSVC(C=1)`` over stratified k-fold CV (seed 001 §V-A-2)."""
     accs = []
     for train, test in StratifiedKFold(folds, shuffle=True, random_state=seed).split(X, y):
-        svm = LinearSVC(C=1.0, max_iter=10000).fit(X[train], y[train])
+        svm = LinearSVC(C=1.0, max_iter=10000, random_state=seed).fit(X[train], y[train])
         accs.append(float(np.mean(svm.predict(X[test]) == y[test])))
     return float(np.mean(accs))
 
