@@ -20,7 +20,7 @@ import torch
 from gps.utils.io import atomic_torch_save
 from regrasp.config import RegraspConfig
 from regrasp.data import GraspDataset, load_dataset
-from regrasp.distill import TanhNet, fit_adam, fit_lm, split_transfer_set
+from regrasp.distill import TanhNet, fit_adam, fit_lm, fit_standardized, split_transfer_set
 from regrasp.model import GraspModel
 from regrasp.train import TrainedObject, fitted_model
 
@@ -70,10 +70,15 @@ def distill(trained: dict[str, TrainedObject], data_root: Path, config: RegraspC
     nets = {}
     for name, fitter in (("adam", fit_adam), ("lm", fit_lm)):
         start = time.perf_counter()
-        nets[name], steps = fitter(split, cfg, seed=config.seed)
+        if cfg.standardize_targets:
+            nets[name], steps = fit_standardized(fitter, split, cfg, seed=config.seed)
+        else:
+            nets[name], steps = fitter(split, cfg, seed=config.seed)
         report[f"{name}_seconds"] = time.perf_counter() - start
         report[f"{name}_steps"] = float(steps)
         report[f"{name}_test_mse"] = float(np.mean((nets[name](split.X_test) - split.Y_test)**2))
+        report[f"{name}_test_r2"] = float(np.mean(1.0 - np.mean(
+            (nets[name](split.X_test) - split.Y_test)**2, axis=0) / split.Y_test.var(axis=0)))
         report[f"{name}_train_mse"] = float(np.mean((nets[name](split.X_train)
                                                      - split.Y_train)**2))
     return CombinedPolicy(general, nets[cfg.fitter], report)

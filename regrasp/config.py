@@ -79,6 +79,9 @@ class DistillConfig:
     lm_patience: int = 6
     """Validation checks without a better validation error before LM stops (MATLAB
     ``trainlm``'s ``max_fail``, the seed's early stopping; 0: never stop early)."""
+    standardize_targets: bool = True
+    """Fit each output divided by its std (``fit_standardized``): equal weight for the
+    translations (metres) and rotations (radians). False: the seed's raw squared error."""
     fitter: str = "adam"
     """The fitter whose network becomes the combined policy: ``adam`` or ``lm``."""
     training_objects: tuple[str, ...] = ("cylinder", "box", "ball")

@@ -6,10 +6,14 @@ weights) learns it either through the GPS core's :class:`~gps.policy_opt.TorchPo
 (identity precision, T = 1, Adam with early stopping on a validation split) or with the
 seed's Levenberg–Marquardt (``scipy.optimize.least_squares(method="lm")``, analytic Jacobian).
 Both give a :class:`TanhNet` (numpy weights, input normalisation folded into the first layer).
+:func:`fit_standardized` runs either on targets divided by their per-output std (folded back
+into the last layer): the corrections mix metres (std ~1 cm) and radians (~0.2 rad), and a
+squared error in raw units would fit the rotations and ignore the translations.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any, NamedTuple
 
@@ -20,7 +24,8 @@ from scipy.optimize import least_squares
 from gps.policy_opt import TorchPolicyOpt, TorchPolicyOptConfig, mlp
 from regrasp.config import DistillConfig
 
-__all__ = ["Split", "TanhNet", "fit_adam", "fit_lm", "split_transfer_set"]
+__all__ = ["Fitter", "Split", "TanhNet", "fit_adam", "fit_lm", "fit_standardized",
+           "split_transfer_set"]
 
 
 @dataclass
@@ -35,6 +40,10 @@ class TanhNet:
     def __call__(self, X: np.ndarray) -> np.ndarray:
         """Outputs (n, dU) for inputs (n, dI)."""
         return np.tanh(X @ self.W1.T + self.b1) @ self.W2.T + self.b2
+
+    def scaled(self, scale: np.ndarray) -> TanhNet:
+        """The network whose outputs are this one's times ``scale`` (dU,)."""
+        return TanhNet(self.W1, self.b1, self.W2 * scale[:, None], self.b2 * scale)
 
     @property
     def size(self) -> int:
@@ -71,6 +80,25 @@ def split_transfer_set(X: np.ndarray, Y: np.ndarray, config: DistillConfig,
     n_test = round(config.test_fraction * len(X))
     val, test, train = order[:n_val], order[n_val:n_val + n_test], order[n_val + n_test:]
     return Split(X[train], Y[train], X[val], Y[val], X[test], Y[test])
+
+
+Fitter = Callable[[Split, DistillConfig, int], tuple[TanhNet, int]]
+"""A fitter: (split, config, seed) → (network, steps)."""
+
+
+def fit_standardized(fitter: Fitter, split: Split, config: DistillConfig,
+                     seed: int = 0) -> tuple[TanhNet, int]:
+    """Run ``fitter`` on targets divided by the training part's per-output std.
+
+    Every output then weighs alike in the squared error; the scale is folded into the
+    returned network, which predicts in the original units.
+    """
+    scale = split.Y_train.std(axis=0)
+    scale = np.where(scale > 1e-12, scale, 1.0)
+    scaled = split._replace(Y_train=split.Y_train / scale, Y_val=split.Y_val / scale,
+                            Y_test=split.Y_test / scale)
+    net, steps = fitter(scaled, config, seed)
+    return net.scaled(scale), steps
 
 
 def fit_adam(split: Split, config: DistillConfig, seed: int = 0) -> tuple[TanhNet, int]:

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from regrasp.config import DistillConfig
-from regrasp.distill import TanhNet, fit_adam, fit_lm, split_transfer_set
+from regrasp.distill import TanhNet, fit_adam, fit_lm, fit_standardized, split_transfer_set
 
 
 def _teacher(n=400, seed=0):
@@ -54,3 +54,21 @@ def test_lm_early_stopping_beats_fitting_the_noise():
     err = [np.mean((net(split.X_test) - split.Y_test) ** 2) for net in (stopped, full)]
     assert n_stopped < n_full
     assert err[0] < 0.7 * err[1]
+
+
+def test_standardized_fit_learns_the_small_outputs_too():
+    """Outputs of 1 cm and 0.3 rad: both fitted alike, predicted in the original units."""
+    rng = np.random.default_rng(2)
+    X = rng.standard_normal((400, 20))
+    A = rng.standard_normal((6, 20))
+    A[:3] *= 0.01 / np.linalg.norm(A[:3], axis=1, keepdims=True)   # metres
+    A[3:] *= 0.3 / np.linalg.norm(A[3:], axis=1, keepdims=True)    # radians
+    Y = np.tanh(X @ A.T / A.std()) * A.std()
+    cfg = DistillConfig(iterations=2500, patience=1000)
+    split = split_transfer_set(X, Y, cfg)
+    net, _ = fit_standardized(fit_adam, split, cfg)
+    r2 = 1 - np.mean((net(split.X_test) - split.Y_test)**2, axis=0) / split.Y_test.var(axis=0)
+    assert np.all(r2 > 0.9), r2
+    raw, _ = fit_adam(split, cfg)
+    r2_raw = 1 - np.mean((raw(split.X_test) - split.Y_test)**2, axis=0) / split.Y_test.var(axis=0)
+    assert r2[:3].mean() > r2_raw[:3].mean()  # the raw fit neglects the centimetre outputs
