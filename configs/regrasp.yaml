@@ -10,8 +10,11 @@ objects:
 features:
   atoms: 100
   sparsity: 4
+# REPS explores in the adjustment (contextual REPS; measured better than the seed's search
+# over the 30 weights, "parameter": docs/regrasp.md); 10 updates of 100 regrasps.
 reps:
   epsilon: 1.0
-  updates: 4
+  updates: 10
   samples_per_update: 100
+  exploration: action
 seed: 0
