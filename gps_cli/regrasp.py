@@ -7,6 +7,7 @@ Subcommands:
     distill    the combined network from the trained policies (Adam via TorchPolicyOpt, LM)
     eval       seed 000 Table 1: success after 0-3 regrasps and after 1 combined regrasp
     probe      how much of the grasp error the policy features carry (a linear-policy ceiling)
+    curves     learning curves of several policy folders in one PNG
 """
 
 from __future__ import annotations
@@ -27,7 +28,14 @@ from regrasp.evaluate import evaluate_object, markdown_table, read_rows, write_r
 from regrasp.predictor import FeatureExtractor, cross_validate, modality_features
 from regrasp.probe import error_r2, least_squares_policy
 from regrasp.runner import GraspRunner
-from regrasp.train import fitted_model, load_trained, plot_curve, save_trained, train_object
+from regrasp.train import (
+    fitted_model,
+    load_trained,
+    plot_curve,
+    plot_curves,
+    save_trained,
+    train_object,
+)
 
 __all__ = ["add_arguments", "run"]
 
@@ -72,6 +80,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     e.add_argument("--policies", type=Path, default=_POLICIES)
     e.add_argument("--out", type=Path, default=Path("runs/regrasp/eval"),
                    help="one CSV per object; the table covers every CSV there")
+    cu = sub.add_parser("curves", help="learning curves of policy folders side by side")
+    cu.add_argument("--policies", type=Path, nargs="+", required=True,
+                    help="folders of trained policies; one line each")
+    cu.add_argument("--labels", nargs="+", default=None, help="a label per folder")
+    cu.add_argument("--objects", nargs="+", default=["cylinder", "box", "ball"])
+    cu.add_argument("--out", type=Path, default=Path("runs/regrasp/curves.png"))
     q = sub.add_parser("probe", help="R² of the grasp error from the PCA features, and the "
                        "least-squares linear policy in the simulator")
     q.add_argument("--object", required=True, choices=("cylinder", "box", "ball", "novel"))
@@ -116,6 +130,16 @@ def run(args: argparse.Namespace) -> int:
         table = markdown_table(read_rows(args.out))
         atomic_write_text(args.out / "table.md", table + "\n")
         print(table)
+        return 0
+    if args.action == "curves":
+        labels = args.labels or [str(p) for p in args.policies]
+        if len(labels) != len(args.policies):
+            raise SystemExit(f"--labels: {len(labels)} given for {len(args.policies)} folders")
+        curves = {o: {lab: load_trained(folder / f"{o}.pt", config).curve
+                      for lab, folder in zip(labels, args.policies, strict=True)
+                      if (folder / f"{o}.pt").is_file()} for o in args.objects}
+        plot_curves(curves, args.out, config.reps.samples_per_update)
+        print(f"wrote {args.out}")
         return 0
     if args.action == "probe":
         return _probe(args, config)

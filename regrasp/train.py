@@ -29,7 +29,7 @@ from regrasp.policy import GraspOutcome, LinearRegraspPolicy, learn_policy
 from regrasp.runner import GraspRunner
 
 __all__ = ["TrainedObject", "fitted_model", "load_checkpoint", "load_trained", "plot_curve",
-           "save_checkpoint", "save_trained", "train_object"]
+           "plot_curves", "save_checkpoint", "save_trained", "train_object"]
 
 
 @dataclass
@@ -174,12 +174,22 @@ def load_trained(path: Path, config: RegraspConfig) -> TrainedObject:
 
 def plot_curve(curve: list[float], name: str, path: Path, samples: int) -> None:
     """Learning-curve PNG: mean reward per update (seed 000 Fig. 2)."""
+    plot_curves({name: {"": curve}}, path, samples)
+
+
+def plot_curves(curves: dict[str, dict[str, list[float]]], path: Path, samples: int) -> None:
+    """Learning curves side by side: one panel per object, one line per labelled run."""
     from matplotlib.ticker import MaxNLocator
 
-    fig, ax = pyplot().subplots(figsize=(4.5, 3.2))
-    ax.plot(np.arange(1, len(curve) + 1), curve, "o-")
-    ax.set(xlabel="policy update", ylabel=f"mean reward ({samples} regrasps)",
-           title=f"REPS regrasp policy: {name}", ylim=(0, 1))
-    ax.xaxis.set_major_locator(MaxNLocator(integer=True))
-    ax.grid(alpha=0.3)
+    fig, axes = pyplot().subplots(1, len(curves), figsize=(4.2 * len(curves), 3.2),
+                                  squeeze=False, sharey=True)
+    for ax, (name, runs) in zip(axes[0], curves.items(), strict=True):
+        for label, curve in runs.items():
+            ax.plot(np.arange(1, len(curve) + 1), curve, "o-", ms=3, label=label or None)
+        ax.set(xlabel="policy update", title=f"REPS regrasp policy: {name}", ylim=(0, 1))
+        ax.xaxis.set_major_locator(MaxNLocator(integer=True))
+        ax.grid(alpha=0.3)
+        if any(runs):
+            ax.legend(fontsize=8)
+    axes[0][0].set_ylabel(f"mean reward ({samples} regrasps)")
     save_figure(fig, path, dpi=100)
