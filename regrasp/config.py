@@ -8,7 +8,10 @@ from dataclasses import dataclass, field
 from envs.regrasp_world import EpisodeConfig
 from regrasp.sthmp import STHMPConfig
 
-__all__ = ["DistillConfig", "ObjectSettings", "REPSRunConfig", "RegraspConfig"]
+__all__ = ["EXPLORATIONS", "DistillConfig", "ObjectSettings", "REPSRunConfig", "RegraspConfig"]
+
+EXPLORATIONS = ("parameter", "action")
+"""How a regrasp policy explores: in its weights (the seed's) or in its adjustment."""
 
 
 @dataclass(frozen=True)
@@ -49,7 +52,7 @@ class REPSRunConfig:
     :class:`~regrasp.policy.LinearRegraspPolicy`."""
 
     def __post_init__(self) -> None:
-        if self.exploration not in ("parameter", "action"):
+        if self.exploration not in EXPLORATIONS:
             raise ValueError(f"reps.exploration must be 'parameter' or 'action', got "
                              f"{self.exploration!r}")
 

@@ -57,10 +57,11 @@ def evaluate_object(name: str, config: RegraspConfig, trained: TrainedObject | N
         row["after_0"] = held0.mean()
         row["predictor_accuracy"] = float(np.mean(verdict == held0))
         failed = [i for i, r in enumerate(first) if not r.stable["general"]]
-        phi = np.array([first[i].phi["general"] for i in failed]).reshape(len(failed), -1)
-        moved = compose_adjustment(offsets[failed], combined.correction(phi))
         held = held0.copy()
-        held[failed] = [r.held for r in runner.run(moved, "always")]
+        if failed:
+            phi = np.array([first[i].phi["general"] for i in failed])
+            moved = compose_adjustment(offsets[failed], combined.correction(phi))
+            held[failed] = [r.held for r in runner.run(moved, "always")]
         row["combined_1"] = held.mean()
         if trained is None:
             row.update({f"after_{k}": float("nan") for k in (1, 2, 3)})
@@ -70,6 +71,9 @@ def evaluate_object(name: str, config: RegraspConfig, trained: TrainedObject | N
         k = config.reps.components
         for r in range(1, config.reps.max_regrasps + 1):
             ids = list(chains)
+            if not ids:
+                row[f"after_{r}"] = held.mean()
+                continue
             moved = compose_adjustment(
                 np.array([chains[i][0] for i in ids]).reshape(-1, 6),
                 np.array([trained.policy.explore(chains[i][1].phi["own"][:k], rng)[0]

@@ -1,8 +1,9 @@
 """Linear regrasp policies learned with episodic REPS (seed 001 §IV, seed 000 §2.2).
 
-A policy is a Gaussian N(μ, Σ) over θ, the 30 weights of ``W`` (6 × 5) in
-``(x, y, z, α, β, γ) = W φ`` (seed 000 eq. 1), φ the 5 largest PCA components of the ST-HMP
-features of the failed grasp (whitened), the adjustment made in that grasp's hand frame
+A policy maps ``(x, y, z, α, β, γ) = W φ`` (seed 000 eq. 1), ``W`` 6 × 5, φ the 5 largest
+PCA components of the ST-HMP features of the failed grasp (whitened). The seed explores with
+a Gaussian N(μ, Σ) over θ, W's 30 weights; ``exploration="action"`` adds Gaussian noise to
+the adjustment instead (contextual REPS). The adjustment is made in that grasp's hand frame
 (:func:`~envs.regrasp_world.compose_adjustment`). Rewards (seed 001 §V-B): 0 the regrasp is
 predicted to fail, 0.5 predicted to hold but dropped while shaking, 1 held.
 """
@@ -17,7 +18,7 @@ import numpy as np
 
 from envs.regrasp_world import compose_adjustment
 from gps.reps import reps_linear_gaussian_update, reps_update
-from regrasp.config import REPSRunConfig
+from regrasp.config import EXPLORATIONS, REPSRunConfig
 
 __all__ = ["EXPLORATIONS", "GraspOutcome", "LinearRegraspPolicy", "learn_policy",
            "regrasp_reward"]
@@ -39,9 +40,6 @@ def regrasp_reward(outcome: GraspOutcome) -> float:
     if not outcome.predicted_success:
         return 0.0
     return 1.0 if outcome.held else 0.5
-
-
-EXPLORATIONS = ("parameter", "action")
 
 
 @dataclass
