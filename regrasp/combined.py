@@ -76,9 +76,10 @@ def distill(trained: dict[str, TrainedObject], data_root: Path, config: RegraspC
             nets[name], steps = fitter(split, cfg, seed=config.seed)
         report[f"{name}_seconds"] = time.perf_counter() - start
         report[f"{name}_steps"] = float(steps)
-        report[f"{name}_test_mse"] = float(np.mean((nets[name](split.X_test) - split.Y_test)**2))
-        report[f"{name}_test_r2"] = float(np.mean(1.0 - np.mean(
-            (nets[name](split.X_test) - split.Y_test)**2, axis=0) / split.Y_test.var(axis=0)))
+        test_se = (nets[name](split.X_test) - split.Y_test)**2
+        report[f"{name}_test_mse"] = float(np.mean(test_se))
+        report[f"{name}_test_r2"] = float(np.mean(1.0 - test_se.mean(axis=0)
+                                                  / split.Y_test.var(axis=0)))
         report[f"{name}_train_mse"] = float(np.mean((nets[name](split.X_train)
                                                      - split.Y_train)**2))
     return CombinedPolicy(general, nets[cfg.fitter], report)

@@ -75,10 +75,10 @@ def evaluate_object(name: str, config: RegraspConfig, trained: TrainedObject | N
                 row[f"after_{r}"] = held.mean()
                 continue
             moved = compose_adjustment(
-                np.array([chains[i][0] for i in ids]).reshape(-1, 6),
+                np.array([chains[i][0] for i in ids]),
                 np.array([trained.policy.explore(chains[i][1].phi["own"][:k], rng)[0]
-                          for i in ids]).reshape(-1, 6))
-            results = runner.run(moved.reshape(-1, 6), "always")
+                          for i in ids]))
+            results = runner.run(moved, "always")
             for i, o, res in zip(ids, moved, results, strict=True):
                 held[i] = res.held
                 chains[i] = (o, res)

@@ -12,9 +12,10 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
+import torch
 
 from envs.regrasp_world import compose_adjustment
 from gps.reps import reps_linear_gaussian_update, reps_update
@@ -80,6 +81,20 @@ class LinearRegraspPolicy:
             return cls(np.zeros(6 * components), np.diag(components * std**2), exploration)
         return cls(np.zeros(6 * components), np.diag(np.repeat(std, components)**2),
                    exploration)
+
+    def state_dict(self) -> dict[str, Any]:
+        """Plain tensors and a string (``torch.load(weights_only=True)`` safe)."""
+        return {"mean": torch.from_numpy(self.mean), "cov": torch.from_numpy(self.cov),
+                "exploration": self.exploration}
+
+    @classmethod
+    def from_state_dict(cls, state: dict[str, Any]) -> LinearRegraspPolicy:
+        """Rebuild what :meth:`state_dict` saved.
+
+        Files without ``exploration`` predate it and explored in the parameters.
+        """
+        return cls(state["mean"].numpy(), state["cov"].numpy(),
+                   state.get("exploration", "parameter"))
 
     @property
     def W(self) -> np.ndarray:

@@ -106,8 +106,7 @@ def save_checkpoint(path: Path, policy: LinearRegraspPolicy, curve: list[float],
     resumed search continues bit for bit.
     """
     atomic_torch_save(path, {
-        "mean": torch.from_numpy(policy.mean), "cov": torch.from_numpy(policy.cov),
-        "exploration": policy.exploration, "curve": list(curve), "model": model.fingerprint(),
+        **policy.state_dict(), "curve": list(curve), "model": model.fingerprint(),
         "grasp_rng": json.dumps(grasp_rng.bit_generator.state),
         "policy_rng": json.dumps(policy_rng.bit_generator.state)})
 
@@ -128,8 +127,7 @@ def load_checkpoint(path: Path, model: GraspModel, grasp_rng: np.random.Generato
                          "start the search again, or restore the data set")
     grasp_rng.bit_generator.state = json.loads(saved["grasp_rng"])
     policy_rng.bit_generator.state = json.loads(saved["policy_rng"])
-    return (LinearRegraspPolicy(saved["mean"].numpy(), saved["cov"].numpy(),
-                                saved.get("exploration", "parameter")), list(saved["curve"]))
+    return LinearRegraspPolicy.from_state_dict(saved), list(saved["curve"])
 
 
 def fitted_model(data_dirs: Sequence[Path], config: RegraspConfig,
@@ -155,9 +153,7 @@ def fitted_model(data_dirs: Sequence[Path], config: RegraspConfig,
 def save_trained(trained: TrainedObject, path: Path, config: RegraspConfig) -> None:
     """Write a trained object atomically (plain tensors, ``weights_only`` loadable)."""
     state = {"name": trained.name, "model": trained.model.state_dict(),
-             "mean": torch.from_numpy(trained.policy.mean),
-             "cov": torch.from_numpy(trained.policy.cov),
-             "exploration": trained.policy.exploration, "curve": list(trained.curve),
+             **trained.policy.state_dict(), "curve": list(trained.curve),
              "seconds": trained.seconds, "reps": to_dict(config.reps)}
     atomic_torch_save(path, state)
 
@@ -165,8 +161,7 @@ def save_trained(trained: TrainedObject, path: Path, config: RegraspConfig) -> N
 def load_trained(path: Path, config: RegraspConfig) -> TrainedObject:
     """Read what :func:`save_trained` wrote."""
     state: dict[str, Any] = torch.load(path, weights_only=True)
-    policy = LinearRegraspPolicy(state["mean"].numpy(), state["cov"].numpy(),
-                                 state.get("exploration", "parameter"))
+    policy = LinearRegraspPolicy.from_state_dict(state)
     return TrainedObject(state["name"], GraspModel.from_state_dict(state["model"],
                                                                    config.features),
                          policy, list(state["curve"]), float(state["seconds"]))
