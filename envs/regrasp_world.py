@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import NamedTuple
 
@@ -141,6 +141,8 @@ class EpisodeConfig:
     """Std of the random grasp (x, y, z, roll, pitch, yaw), metres and radians (seed 001)."""
     position: tuple[float, float] = (0.68, -0.50)
     """Object position on the table, metres."""
+    tactile: TactileConfig = field(default_factory=TactileConfig)
+    """Fingertip pads (recorded with every data set: the sensor defines the data)."""
 
     def __post_init__(self) -> None:
         if self.object not in REGRASP_OBJECTS:
@@ -222,11 +224,10 @@ class RegraspWorld:
     """One object on the table, Baxter with tactile pads, and the grasp-lift-shake episode.
 
     Args:
-        config: The episode and object.
-        tactile: Pad geometry.
+        config: The episode, object and tactile pads.
     """
 
-    def __init__(self, config: EpisodeConfig, tactile: TactileConfig | None = None):
+    def __init__(self, config: EpisodeConfig):
         self.config = config
         self.height = _height(config.object)
         world_cfg = WorldConfig(physics_hz=config.physics_hz, control_hz=config.physics_hz,
@@ -237,7 +238,7 @@ class RegraspWorld:
         self.world = GraspWorld(world_cfg, [cond])
         self.robot = self.world.robot
         self.client = self.world.client
-        self.sensors = TactileSensors(self.robot, tactile or TactileConfig())
+        self.sensors = TactileSensors(self.robot, config.tactile)
         self.table_top = world_cfg.table_top
         self.nominal_position = np.array([*config.position, self.table_top + 0.5 * self.height
                                           + config.grasp_height])

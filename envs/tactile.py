@@ -6,13 +6,19 @@ close to the spacing of the BioTac's 19 electrodes over its ~2 × 3 cm face (see
 and fine enough for the 4 × 4 patches of ST-HMP to see where on the pad the object sits.
 
 A pad reads the PyBullet contact points between its fingertip link and the object (one
-``getContactPoints`` per pad, ~8 µs). Bullet keeps at most 4 points per contact manifold, so
-each point's normal force is splatted onto the taxels with a Gaussian kernel (σ = 0.8 taxel),
-which spreads the sparse points into a pressure image the way an elastic skin spreads load.
-A ray grid (``rayTestBatch``) was not added: 56 rays a step at ~6 µs would cost more than the
-rest of the step's physics, and the splatted contact map already gives every image a dense
-neighbourhood around each contact; shape beyond the 4 contact points is not what the
-predictor needs (it needs where and how hard the pad is loaded).
+``getContactPoints`` per pad, ~8 µs); their normal forces sum to the pad's load. Bullet keeps
+at most 4 points per contact manifold, which say little about *where* on the pad the object
+lies, so the load is spread over the taxels by an **elastic skin** of thickness
+``skin_depth`` (3 mm, the BioTac's fluid layer is a few mm): one ray per taxel
+(``rayTestBatch``, ~6 µs a ray, cast only while the pad is in contact) measures the object's
+surface along the pad normal, the skin is compressed by ``max(0, depth − distance)`` there,
+and each taxel reads the load times its share of the compression. A cylinder then shows as a
+parabolic ridge across the pad peaking at its axis, a ball as a cap, a tilted box face as a
+gradient: the shape cues a real skin gives and four contact points do not (measured: the
+failed grasps' error across the pads is read with R² 0.6 → see ``docs/regrasp.md``). A load
+with no surface within the skin's reach (an edge touching the pad's rim) falls back to
+splatting each contact point with a Gaussian kernel (σ = 0.8 taxel); ``skin_depth = 0`` uses
+the splat alone (the model of data sets collected before the skin).
 
 The tactile image of a time step lays the two pads side by side, (7 rows, 8 columns): columns
 0–3 the left finger's pad, 4–7 the right finger's, both seen from the object so that the same
@@ -30,13 +36,17 @@ import pybullet as p
 
 from envs.robot import BaxterArm
 
-__all__ = ["PAD_COLUMNS", "PAD_ROWS", "TactileConfig", "TactileSensors"]
+__all__ = ["PAD_COLUMNS", "PAD_ROWS", "TactileConfig", "TactileSensors", "mirror_pads"]
 
 PAD_ROWS = 7
 """Taxel rows along the finger (image height)."""
 PAD_COLUMNS = 4
 """Taxel columns across the pad; the image is ``2 * PAD_COLUMNS`` wide."""
 _FT_JOINT = "right_gripper_base_joint"
+_RAY_GROUP = 1 << 4
+"""Collision-filter bit added to the object so that skin rays hit nothing else."""
+_RAY_BEHIND = 0.002
+"""Skin rays start this far behind the pad surface, so a slightly penetrating object is seen."""
 
 
 @dataclass(frozen=True)
@@ -51,12 +61,29 @@ class TactileConfig:
     """Pad centre along the link's x axis."""
     center_z: float = -0.015
     """Pad centre along the link's z axis (the fingertip mesh's offset)."""
+    face: float = 0.0135
+    """Distance of the pad surface from the link origin along the link's y axis (measured
+    from contact points on a box held flat)."""
+    skin_depth: float = 0.003
+    """Thickness of the elastic skin, metres: the range over which the pad feels the surface;
+    0 turns the skin off (splat only)."""
     sigma: float = 0.8
     """Standard deviation of the Gaussian splat, in taxel spacings."""
 
     def __post_init__(self) -> None:
         if self.width <= 0 or self.length <= 0 or self.sigma <= 0:
             raise ValueError("TactileConfig.width, length and sigma must be > 0")
+        if self.skin_depth < 0 or self.face < 0:
+            raise ValueError("TactileConfig.skin_depth and face must be >= 0")
+
+
+def mirror_pads(images: np.ndarray) -> np.ndarray:
+    """Tactile images (..., PAD_ROWS, 2 * PAD_COLUMNS) of the grasp mirrored across the fingers.
+
+    Reflecting a grasp through the plane between the fingers (hand-frame y → −y) swaps the
+    two pads; as both are laid out seen from the object, that reverses the image's columns.
+    """
+    return np.ascontiguousarray(np.asarray(images)[..., ::-1])
 
 
 class TactileSensors:
@@ -82,25 +109,65 @@ class TactileSensors:
         self._col, self._row = col, row
         self._sigma_x = config.sigma * config.width / PAD_COLUMNS
         self._sigma_z = config.sigma * config.length / PAD_ROWS
+        # the pad faces the other fingertip: +y or −y of its own link frame
+        states = [p.getLinkState(body, t, computeForwardKinematics=True, physicsClientId=c)
+                  for t in self.tips]
+        self._facing = []
+        for me, other in (states, states[::-1]):
+            rot = np.array(p.getMatrixFromQuaternion(me[5])).reshape(3, 3)
+            self._facing.append(float(np.sign((np.subtract(other[4], me[4]) @ rot)[1])))
+        grid = np.stack(np.broadcast_arrays(col[None, :] + config.center_x, 0.0,
+                                            row[:, None] + config.center_z), axis=-1)
+        self._taxels = grid.reshape(-1, 3)  # (rows·columns, 3) in the link frame, y to be set
+        self._tagged: set[int] = set()
 
     def pad(self, tip: int, body: int) -> np.ndarray:
         """Pressure image (PAD_ROWS, PAD_COLUMNS) of one fingertip touching ``body``, newtons.
 
-        Row 0 is the fingertip's end; column 0 the pad's −x edge. Each contact point's normal
-        force is spread with a normalised Gaussian, so the image sums to the total normal force
-        of points on the pad.
+        Row 0 is the fingertip's end; column 0 the pad's −x edge. The image sums to the total
+        normal force of the contact points on the pad, spread by the skin's compression or,
+        where the skin feels no surface, by the Gaussian splat.
         """
-        c, cfg = self.robot.client, self.config
-        image = np.zeros((PAD_ROWS, PAD_COLUMNS))
+        c = self.robot.client
         contacts = p.getContactPoints(self.robot.body, body, linkIndexA=tip, physicsClientId=c)
         if not contacts:
-            return image
+            return np.zeros((PAD_ROWS, PAD_COLUMNS))
         state = p.getLinkState(self.robot.body, tip, computeForwardKinematics=True,
                                physicsClientId=c)
+        origin = np.array(state[4])
         rot = np.array(p.getMatrixFromQuaternion(state[5])).reshape(3, 3)
-        points = np.array([cp[5] for cp in contacts])  # positionOnA, world frame
         force = np.array([cp[9] for cp in contacts])
-        local = (points - np.array(state[4])) @ rot
+        if self.config.skin_depth > 0:
+            compression = self._compression(self.tips.index(tip), origin, rot, body)
+            total = compression.sum()
+            if total > 0:
+                return force.sum() * compression / total
+        points = np.array([cp[5] for cp in contacts])  # positionOnA, world frame
+        return self._splat((points - origin) @ rot, force)
+
+    def _compression(self, which: int, origin: np.ndarray, rot: np.ndarray,
+                     body: int) -> np.ndarray:
+        """Skin compression (PAD_ROWS, PAD_COLUMNS), metres: one ray per taxel along the normal."""
+        c, cfg = self.robot.client, self.config
+        if body not in self._tagged:  # rays see the object only (collisions are unchanged)
+            for link in range(-1, p.getNumJoints(body, physicsClientId=c)):
+                p.setCollisionFilterGroupMask(body, link, 1 | _RAY_GROUP, -1,
+                                              physicsClientId=c)
+            self._tagged.add(body)
+        facing = self._facing[which]
+        reach = _RAY_BEHIND + cfg.skin_depth
+        start = self._taxels.copy()
+        start[:, 1] = facing * (cfg.face - _RAY_BEHIND)
+        end = start.copy()
+        end[:, 1] += facing * reach
+        hits = p.rayTestBatch((origin + start @ rot.T).tolist(), (origin + end @ rot.T).tolist(),
+                              collisionFilterMask=_RAY_GROUP, physicsClientId=c)
+        fraction = np.array([h[2] if h[0] == body else 1.0 for h in hits])
+        return (reach * (1.0 - fraction)).reshape(PAD_ROWS, PAD_COLUMNS)
+
+    def _splat(self, local: np.ndarray, force: np.ndarray) -> np.ndarray:
+        """Contact points (P, 3) in the link frame, normal forces (P,) → Gaussian-splat image."""
+        cfg = self.config
         u = local[:, 0] - cfg.center_x
         v = local[:, 2] - cfg.center_z
         gx = np.exp(-0.5 * ((u[:, None] - self._col[None]) / self._sigma_x) ** 2)

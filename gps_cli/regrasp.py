@@ -176,7 +176,7 @@ def _probe(args: argparse.Namespace, config: RegraspConfig) -> int:
     data = load_dataset(data_dir)
     model = fitted_model([data_dir], config, data_dir)
     failed = ~data.success
-    phi = model.phi(model.descriptors(data.tactile[failed]))
+    phi = model.encode(data.tactile[failed])[1]
     offsets = data.offset[failed]
     print(f"{args.object}: {int(failed.sum())} failed grasps of {len(failed)}; out-of-fold R² of "
           "the hand-frame error from k PCA features")

@@ -47,8 +47,8 @@ def transfer_set(trained: dict[str, TrainedObject], datasets: dict[str, GraspDat
     X, Y = [], []
     for name, obj in trained.items():
         tactile = datasets[name].tactile[~datasets[name].success]
-        own = obj.model.phi(obj.model.descriptors(tactile))
-        X.append(general.phi(general.descriptors(tactile)))
+        own = obj.model.encode(tactile)[1]
+        X.append(general.encode(tactile)[1])
         Y.append(obj.correction(own))
     return np.concatenate(X), np.concatenate(Y)
 

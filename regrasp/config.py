@@ -101,12 +101,20 @@ class RegraspConfig:
     """Per-object physics; an object absent here uses ``ObjectSettings()``."""
     features: STHMPConfig = field(default_factory=STHMPConfig)
     """ST-HMP sizes."""
+    antisymmetric_share: float = 0.4
+    """Share of the policies' PCA inputs that are odd under the gripper's mirror symmetry
+    (:mod:`regrasp.model`): 2 of 5, 8 of 20. 0 is the seed's plain PCA."""
     reps: REPSRunConfig = field(default_factory=REPSRunConfig)
     """Policy search."""
     distill: DistillConfig = field(default_factory=DistillConfig)
     """Distillation into the combined policy."""
     seed: int = 0
     """Seed of dictionary learning, CV splits and policy sampling."""
+
+    def __post_init__(self) -> None:
+        if not 0.0 <= self.antisymmetric_share < 1.0:
+            raise ValueError(f"antisymmetric_share must be in [0, 1), got "
+                             f"{self.antisymmetric_share}")
 
     def episode_for(self, name: str) -> EpisodeConfig:
         """The episode config of object ``name``."""

@@ -4,6 +4,18 @@ A :class:`GraspModel` is fitted on a grasp data set (seed 001 §III, §IV-A): th
 dictionary of :class:`~regrasp.predictor.FeatureExtractor`, a ``LinearSVC(C=1)`` on the tactile
 ST-HMP descriptors (the stability predictor) and a whitened PCA of the same descriptors (the
 policies' inputs: the first 5 components for a linear policy, 20 for the distilled network).
+
+**Mirror-split PCA.** The gripper is symmetric under the reflection through the plane
+between its fingers, which swaps the pads (:func:`~envs.tactile.mirror_pads`) and flips the
+sign of the y, roll and yaw adjustments. The largest principal components of the descriptors
+are all even under that reflection (total load, where across the pads the object sits), so a
+linear policy on them cannot output an odd adjustment such as the closing-direction error
+(out-of-fold R² ≈ 0, ``docs/regrasp.md``). With ``antisymmetric_share = s`` the features are
+instead the principal components of the even part ``(x + x̃)/2`` and of the odd part
+``(x − x̃)/2`` of each descriptor ``x`` and its mirror image's ``x̃``, interleaved so that the
+first ``k`` features hold ``round(s·k)`` odd ones (3 + 2 of 5 and 12 + 8 of 20 at s = 0.4);
+``s = 0`` is the seed's plain PCA.
+
 Its state is plain tensors, so it saves with ``torch.save`` and loads with
 ``weights_only=True``; prediction and projection are numpy, no sklearn object is kept.
 """
@@ -16,14 +28,14 @@ from typing import Any
 
 import numpy as np
 import torch
-from sklearn.decomposition import PCA
 from sklearn.svm import LinearSVC
 
+from envs.tactile import mirror_pads
 from regrasp.data import GraspDataset
 from regrasp.predictor import FeatureExtractor
 from regrasp.sthmp import STHMPConfig, sthmp_features
 
-__all__ = ["GraspModel"]
+__all__ = ["GraspModel", "mirror_split_signs"]
 
 
 def _descriptors(tactile: np.ndarray, D: np.ndarray, config: STHMPConfig,
@@ -31,6 +43,38 @@ def _descriptors(tactile: np.ndarray, D: np.ndarray, config: STHMPConfig,
     """ST-HMP descriptors in chunks of grasps (batched OMP holds all of a chunk's patches)."""
     return np.concatenate([sthmp_features(tactile[i:i + chunk], D, config)
                            for i in range(0, len(tactile), chunk)])
+
+
+def mirror_split_signs(components: int, share: float) -> np.ndarray:
+    """Parity (components,) of each feature: +1 even, −1 odd, 0 plain PCA (``share = 0``).
+
+    Feature ``i`` (1-based) is odd when ``⌊share·i + ½⌋`` steps up there, so every prefix of
+    ``k`` features holds ``⌊share·k + ½⌋`` odd ones.
+    """
+    if not 0.0 <= share < 1.0:
+        raise ValueError(f"antisymmetric_share must be in [0, 1), got {share}")
+    if share == 0.0:
+        return np.zeros(components)
+    odd = np.diff(np.floor(share * np.arange(components + 1) + 0.5)) > 0
+    return np.where(odd, -1.0, 1.0)
+
+
+def _principal_axes(Z: np.ndarray, k: int, center: bool) -> tuple[np.ndarray, np.ndarray]:
+    """Mean (D,) and whitened principal axes (k, D) of rows ``Z`` (N, D), via the N × N Gram.
+
+    Uncentred (``center=False``) for the odd part, whose mean over a data set and its mirror
+    image is zero by construction. Each axis's sign makes its largest loading positive.
+    """
+    Z = np.asarray(Z, dtype=np.float64)
+    mean = Z.mean(axis=0) if center else np.zeros(Z.shape[1])
+    Zc = Z - mean
+    w, U = np.linalg.eigh(Zc @ Zc.T)
+    order = np.argsort(w)[::-1][:k]
+    w, U = np.maximum(w[order], 1e-12), U[:, order]
+    axes = (Zc.T @ U / np.sqrt(w)).T  # unit-norm rows
+    axes *= np.sign(axes[np.arange(len(axes)), np.abs(axes).argmax(axis=1)])[:, None]
+    variance = w / max(len(Z) - int(center), 1)
+    return mean, axes / np.sqrt(variance)[:, None]
 
 
 @dataclass
@@ -42,8 +86,10 @@ class GraspModel:
         dictionary: (patch², M) K-SVD dictionary.
         svm_coef: (D,) SVM weights on the ST-HMP descriptor (D = 86 800 by default).
         svm_intercept: SVM bias.
-        pca_mean: (D,) descriptor mean.
+        pca_mean: (D,) descriptor mean (of the descriptors and their mirror images when split).
         pca_basis: (C, D) principal axes divided by the square roots of their variances.
+        pca_signs: (C,) feature parity, :func:`mirror_split_signs`; feature ``c`` is
+            ``b_c·(x − μ) + sign_c·b_c·(x̃ − μ)``, with the even axes halved.
     """
 
     config: STHMPConfig
@@ -52,31 +98,60 @@ class GraspModel:
     svm_intercept: float
     pca_mean: np.ndarray
     pca_basis: np.ndarray
+    pca_signs: np.ndarray
 
     @classmethod
     def fit(cls, data: GraspDataset, config: STHMPConfig, components: int = 20,
-            seed: int = 0) -> GraspModel:
-        """Fit the dictionary, the SVM on ``data.success`` and a ``components``-PCA."""
+            seed: int = 0, antisymmetric_share: float = 0.0) -> GraspModel:
+        """Fit the dictionary, the SVM on ``data.success`` and a ``components``-PCA.
+
+        ``antisymmetric_share > 0`` splits the PCA by mirror parity (module docstring).
+        """
+        signs = mirror_split_signs(components, antisymmetric_share)
         extractor = FeatureExtractor.fit(data, config, seed=seed)
         X = _descriptors(data.tactile, extractor.dictionary, config)
         svm = LinearSVC(C=1.0, max_iter=10000, random_state=seed).fit(X, data.success)
-        pca = PCA(min(components, *X.shape), random_state=seed).fit(X)
-        basis = pca.components_ / np.sqrt(np.maximum(pca.explained_variance_, 1e-12))[:, None]
+        if not signs.any():
+            mean, basis = _principal_axes(X, min(components, *X.shape), center=True)
+        else:
+            Xm = _descriptors(mirror_pads(data.tactile), extractor.dictionary, config)
+            mean, even = _principal_axes(0.5 * (X + Xm), int((signs > 0).sum()), center=True)
+            _, odd = _principal_axes(0.5 * (X - Xm), int((signs < 0).sum()), center=False)
+            basis = np.zeros((components, X.shape[1]))
+            basis[signs > 0], basis[signs < 0] = 0.5 * even, 0.5 * odd
         return cls(config, extractor.dictionary, svm.coef_[0].astype(np.float64),
-                   float(svm.intercept_[0]), pca.mean_.astype(np.float64), basis)
+                   float(svm.intercept_[0]), mean, basis, signs[:len(basis)])
 
     def descriptors(self, tactile: np.ndarray) -> np.ndarray:
         """ST-HMP descriptors (N, D) of tactile sequences (N, T, 7, 8)."""
         return _descriptors(tactile, self.dictionary, self.config)
 
+    def encode(self, tactile: np.ndarray, components: int | None = None
+               ) -> tuple[np.ndarray, np.ndarray]:
+        """Descriptors (N, D), for :meth:`predict`, and policy features (N, components)."""
+        X = self.descriptors(tactile)
+        mirrored = self.descriptors(mirror_pads(tactile)) if self.pca_signs.any() else None
+        return X, self.phi(X, components, mirrored)
+
     def predict(self, X: np.ndarray) -> np.ndarray:
         """Predicted stability (N,) bool of descriptors (N, D)."""
         return X @ self.svm_coef + self.svm_intercept > 0
 
-    def phi(self, X: np.ndarray, components: int | None = None) -> np.ndarray:
-        """Whitened PCA features (N, components) of descriptors (N, D)."""
-        basis = self.pca_basis[:components]
-        return (X - self.pca_mean) @ basis.T
+    def phi(self, X: np.ndarray, components: int | None = None,
+            mirrored: np.ndarray | None = None) -> np.ndarray:
+        """Whitened PCA features (N, components) of descriptors X (N, D).
+
+        A mirror-split model also needs ``mirrored``, the descriptors of the mirror-image
+        tactile sequences (:meth:`encode` computes both).
+        """
+        basis, signs = self.pca_basis[:components], self.pca_signs[:components]
+        phi = (X - self.pca_mean) @ basis.T
+        if signs.any():
+            if mirrored is None:
+                raise ValueError("this grasp model splits its PCA by mirror parity: pass the "
+                                 "mirror images' descriptors (`mirrored`) or use encode()")
+            phi += signs * ((mirrored - self.pca_mean) @ basis.T)
+        return phi
 
     def fingerprint(self) -> str:
         """A short hash of the fitted arrays, which changes with any refit.
@@ -84,7 +159,8 @@ class GraspModel:
         A REPS checkpoint must resume on the features it was learned with.
         """
         h = hashlib.sha1()
-        for a in (self.dictionary, self.svm_coef, self.pca_mean, self.pca_basis):
+        arrays = [self.dictionary, self.svm_coef, self.pca_mean, self.pca_basis]
+        for a in arrays + ([self.pca_signs] if self.pca_signs.any() else []):
             h.update(np.ascontiguousarray(a, dtype=np.float64).tobytes())
         h.update(repr(float(self.svm_intercept)).encode())
         return h.hexdigest()[:16]
@@ -95,11 +171,13 @@ class GraspModel:
                 "svm_coef": torch.from_numpy(self.svm_coef),
                 "svm_intercept": self.svm_intercept,
                 "pca_mean": torch.from_numpy(self.pca_mean),
-                "pca_basis": torch.from_numpy(self.pca_basis)}
+                "pca_basis": torch.from_numpy(self.pca_basis),
+                "pca_signs": torch.from_numpy(self.pca_signs)}
 
     @classmethod
     def from_state_dict(cls, state: dict[str, Any], config: STHMPConfig) -> GraspModel:
-        """Rebuild what :meth:`state_dict` saved."""
+        """Rebuild what :meth:`state_dict` saved (a file without ``pca_signs``: plain PCA)."""
+        basis = state["pca_basis"].numpy()
+        signs = state["pca_signs"].numpy() if "pca_signs" in state else np.zeros(len(basis))
         return cls(config, state["dictionary"].numpy(), state["svm_coef"].numpy(),
-                   float(state["svm_intercept"]), state["pca_mean"].numpy(),
-                   state["pca_basis"].numpy())
+                   float(state["svm_intercept"]), state["pca_mean"].numpy(), basis, signs)

@@ -13,7 +13,6 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from sklearn.decomposition import PCA
 from sklearn.model_selection import StratifiedKFold
 from sklearn.svm import LinearSVC
 
@@ -21,7 +20,7 @@ from gps.utils.io import atomic_write_bytes
 from regrasp.data import GraspDataset
 from regrasp.sthmp import STHMPConfig, extract_patches, ksvd, sthmp_features, temporal_pyramid
 
-__all__ = ["MODALITIES", "FeatureExtractor", "cross_validate", "fit_pca", "modality_features"]
+__all__ = ["MODALITIES", "FeatureExtractor", "cross_validate", "modality_features"]
 
 MODALITIES = ("tactile", "fingers", "wrench", "orientation")
 
@@ -106,7 +105,3 @@ def modality_features(extractor: FeatureExtractor, data: GraspDataset) -> dict[s
     out["all"] = np.concatenate([out[m] for m in MODALITIES], axis=1)
     return out
 
-
-def fit_pca(X: np.ndarray, components: int, seed: int = 0) -> PCA:
-    """PCA of ST-HMP features (seed 001 §IV-A): the policies' inputs."""
-    return PCA(components, random_state=seed).fit(X)

@@ -52,8 +52,8 @@ def _grasp(job: tuple[np.ndarray, ShakeMode]) -> GraspResult:
 
     def decide(window: GraspRecord) -> bool:
         for name, model in models.items():
-            X = model.descriptors(window.tactile[None])
-            seen[name] = (model.phi(X)[0], bool(model.predict(X)[0]))
+            X, phi = model.encode(window.tactile[None])
+            seen[name] = (phi[0], bool(model.predict(X)[0]))
         stable = seen[str(_STATE["decider"])][1]
         shake[0] = window.lifted and (mode == "always" or (mode == "if_stable" and stable))
         return shake[0]

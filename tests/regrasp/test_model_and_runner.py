@@ -8,8 +8,9 @@ import torch
 from test_predictor import _synthetic
 
 from envs.regrasp_world import EpisodeConfig
+from envs.tactile import mirror_pads
 from regrasp.evaluate import markdown_table, read_rows, write_row
-from regrasp.model import GraspModel
+from regrasp.model import GraspModel, mirror_split_signs
 from regrasp.policy import LinearRegraspPolicy
 from regrasp.runner import GraspRunner
 from regrasp.sthmp import STHMPConfig
@@ -34,13 +35,42 @@ def test_model_predicts_and_survives_a_weights_only_round_trip():
     np.testing.assert_array_equal(again.predict(X), model.predict(X))
 
 
+def test_mirror_split_signs_keep_the_share_in_every_prefix():
+    signs = mirror_split_signs(20, 0.4)
+    np.testing.assert_array_equal(signs[:5], [1, -1, 1, -1, 1])
+    for k in range(1, 21):
+        assert (signs[:k] < 0).sum() == np.floor(0.4 * k + 0.5)
+    assert not mirror_split_signs(5, 0.0).any()
+    with pytest.raises(ValueError, match="antisymmetric_share"):
+        mirror_split_signs(5, 1.0)
+
+
+def test_mirror_split_features_have_the_gripper_parity():
+    data = _synthetic(n=80)
+    model = GraspModel.fit(data, _CFG, components=10, seed=0, antisymmetric_share=0.4)
+    X, phi = model.encode(data.tactile)
+    _, phi_mirror = model.encode(mirror_pads(data.tactile))
+    # even features are blind to swapping the pads, odd ones change sign
+    np.testing.assert_allclose(phi_mirror, model.pca_signs * phi, rtol=1e-7, atol=1e-7)
+    odd = model.pca_signs < 0
+    assert odd.sum() == 4 and np.abs(phi[:, odd]).max() > 0.1
+    # whitened: unit variance (even) and unit second moment (odd, zero-mean by symmetry)
+    np.testing.assert_allclose(phi[:, ~odd].std(axis=0, ddof=1), 1.0, rtol=1e-3)
+    np.testing.assert_allclose(np.sqrt((phi[:, odd] ** 2).mean(axis=0)), 1.0, rtol=1e-3)
+    again = GraspModel.from_state_dict(model.state_dict(), _CFG)
+    np.testing.assert_array_equal(again.pca_signs, model.pca_signs)
+    with pytest.raises(ValueError, match="mirror"):
+        again.phi(X)
+
+
 @pytest.mark.parametrize("bias, shaken", [(1.0, True), (-1.0, False)])
 def test_runner_shakes_only_grasps_called_stable(bias, shaken):
     rng = np.random.default_rng(0)
     D = rng.normal(size=(16, 20))
     D /= np.linalg.norm(D, axis=0)
     dim = 2 * 20 * 14 * 31
-    model = GraspModel(_CFG, D, np.zeros(dim), bias, np.zeros(dim), np.eye(3, dim))
+    model = GraspModel(_CFG, D, np.zeros(dim), bias, np.zeros(dim), np.eye(3, dim),
+                       np.zeros(3))
     config = EpisodeConfig(object="box", mass=0.4, grip_force=16.0, friction=0.5)
     with GraspRunner(config, {"m": model}, "m") as runner:
         (result,) = runner.run(np.zeros((1, 6)), "if_stable")
