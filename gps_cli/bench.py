@@ -1,4 +1,4 @@
-"""``gps bench [env|core|train|all] [--json]``: speed benchmarks, as ratios from one run."""
+"""``gps bench [env|core|train|tactile|all] [--json]``: speed benchmarks, as ratios from one run."""
 
 from __future__ import annotations
 
@@ -12,8 +12,9 @@ __all__ = ["add_arguments", "run"]
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Options of ``gps bench``."""
     parser.add_argument("part", nargs="?", default="all",
-                        choices=["env", "core", "train", "all", "efficiency"],
-                        help="which benchmark to run (default: all = env, core, train; "
+                        choices=["env", "core", "train", "tactile", "all", "efficiency"],
+                        help="which benchmark to run (default: all = env, core, train, "
+                             "tactile; "
                              "efficiency trains GPS, PPO and SAC and takes long)")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     parser.add_argument("--image-size", type=int, default=64, help="camera resolution (env)")
@@ -54,6 +55,10 @@ def run(args: argparse.Namespace) -> int:
 
         result["train"] = run_train(args.config or "sphere_cylinder_cube", tuple(args.workers),
                                     tuple(args.set))
+    if args.part in ("tactile", "all"):
+        from gps_cli.bench_tactile import run_tactile
+
+        result["tactile"] = run_tactile()
     if args.part == "efficiency":
         from pipelines.baselines import run_efficiency
         from pipelines.sweep.backends import make_backend
