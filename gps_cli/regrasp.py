@@ -26,7 +26,7 @@ from regrasp.config import RegraspConfig
 from regrasp.data import collect, load_dataset
 from regrasp.evaluate import evaluate_object, markdown_table, read_rows, write_row
 from regrasp.predictor import FeatureExtractor, cross_validate, modality_features
-from regrasp.probe import error_r2, least_squares_policy
+from regrasp.probe import ORACLE_SUBSETS, error_r2, least_squares_policy, partial_undo
 from regrasp.runner import GraspRunner
 from regrasp.train import (
     fitted_model,
@@ -94,6 +94,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     q.add_argument("--simulate", type=int, default=0, metavar="N",
                    help="regrasp N failed grasps with the least-squares policy (reps.components "
                         "inputs), always shaken")
+    q.add_argument("--oracle", type=int, default=0, metavar="N",
+                   help="regrasp N failed grasps undoing their exact error, in parts (which "
+                        "errors fail grasps), always shaken")
     q.add_argument("--workers", type=int, default=1, help="simulator processes")
 
 
@@ -194,4 +197,14 @@ def _probe(args: argparse.Namespace, config: RegraspConfig) -> int:
         stable = np.mean([r.stable["own"] for r in results])
         print(f"least-squares linear policy ({k} features, fitted on all failed grasps) on the "
               f"first {n}: held {100 * held:.1f} %, predicted stable {100 * stable:.1f} %")
+    if args.oracle:
+        n = min(args.oracle, len(offsets))
+        print(f"oracle regrasps of the first {n} failed grasps (exact undo of some components)")
+        print("| undone | held after 1 regrasp |\n|---|---|")
+        with GraspRunner(config.episode_for(args.object), {"own": model}, "own",
+                         args.workers) as runner:
+            for label, dims in ORACLE_SUBSETS.items():
+                results = runner.run(compose_adjustment(offsets[:n],
+                                                        partial_undo(offsets[:n], dims)), "always")
+                print(f"| {label} | {100 * np.mean([r.held for r in results]):.0f} % |")
     return 0

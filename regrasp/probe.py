@@ -8,7 +8,10 @@ grasp is known, so two cheap checks bound what REPS can reach with a given featu
   (:func:`undo_adjustment`, in the hand frame the policies act in);
 - :func:`least_squares_policy`: that map fitted on all failed grasps, a linear policy with
   privileged supervision (REPS sees rewards only), to be run in the simulator
-  (``gps regrasp probe --simulate N``).
+  (``gps regrasp probe --simulate N``);
+- :func:`partial_undo` over :data:`ORACLE_SUBSETS`: failed grasps regrasped with some
+  components of their exact undo (``gps regrasp probe --oracle N``), which says which errors
+  a policy must see to recover a grasp.
 """
 
 from __future__ import annotations
@@ -20,7 +23,13 @@ from sklearn.model_selection import KFold
 
 from envs.regrasp_world import hand_position_error
 
-__all__ = ["error_r2", "least_squares_policy", "undo_adjustment"]
+__all__ = ["ORACLE_SUBSETS", "error_r2", "least_squares_policy", "partial_undo", "undo_adjustment"]
+
+ORACLE_SUBSETS: dict[str, tuple[int, ...]] = {
+    "x": (0,), "x, y": (0, 1), "x, y, z": (0, 1, 2), "x, y, z, yaw": (0, 1, 2, 5),
+    "roll, pitch, yaw": (3, 4, 5), "all six": (0, 1, 2, 3, 4, 5)}
+"""Components of the exact undo (x, y, z, roll, pitch, yaw; hand frame) that the oracle
+regrasps apply."""
 
 _ALPHA = 1.0
 """Ridge strength on whitened features (unit variance each, hundreds of samples)."""
@@ -31,6 +40,14 @@ def undo_adjustment(offsets: np.ndarray) -> np.ndarray:
     offsets = np.asarray(offsets, dtype=np.float64).reshape(-1, 6)
     turn = Rotation.from_euler("xyz", offsets[:, 3:]).inv().as_euler("xyz")
     return np.concatenate([-hand_position_error(offsets), turn], axis=1)
+
+
+def partial_undo(offsets: np.ndarray, dims: tuple[int, ...]) -> np.ndarray:
+    """:func:`undo_adjustment` (N, 6) with every component outside ``dims`` set to zero."""
+    undo = undo_adjustment(offsets)
+    keep = np.zeros(6, dtype=bool)
+    keep[list(dims)] = True
+    return np.where(keep, undo, 0.0)
 
 
 def least_squares_policy(phi: np.ndarray, offsets: np.ndarray) -> np.ndarray:

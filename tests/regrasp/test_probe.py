@@ -1,7 +1,13 @@
 import numpy as np
 
 from envs.regrasp_world import compose_adjustment
-from regrasp.probe import error_r2, least_squares_policy, undo_adjustment
+from regrasp.probe import (
+    ORACLE_SUBSETS,
+    error_r2,
+    least_squares_policy,
+    partial_undo,
+    undo_adjustment,
+)
 
 
 def test_undo_adjustment_returns_every_grasp_to_nominal():
@@ -21,3 +27,16 @@ def test_r2_sees_an_error_the_features_carry_and_not_one_they_do_not():
     assert r2[0] > 0.85 and np.all(r2[1:] < 0.05)
     W = least_squares_policy(phi, offsets)
     assert W.shape == (6, 5) and abs(W[0, 0] - 0.01 / 1.09) < 1e-3  # 1/(1 + 0.3²) shrinkage
+
+
+def test_partial_undo_fixes_only_the_chosen_errors():
+    rng = np.random.default_rng(4)
+    offsets = rng.normal(0.0, [0.01, 0.01, 0.01, 0.17, 0.17, 1.0], (20, 6))
+    np.testing.assert_allclose(partial_undo(offsets, ORACLE_SUBSETS["all six"]),
+                               undo_adjustment(offsets), atol=0)
+    # the position part alone returns the gripper to the nominal point, keeping its rotation
+    moved = compose_adjustment(offsets, partial_undo(offsets, ORACLE_SUBSETS["x, y, z"]))
+    np.testing.assert_allclose(moved[:, :3], 0.0, atol=1e-12)
+    np.testing.assert_allclose(moved[:, 3:], offsets[:, 3:], atol=1e-12)
+    only_x = partial_undo(offsets, ORACLE_SUBSETS["x"])
+    assert np.all(only_x[:, 1:] == 0) and np.all(only_x[:, 0] != 0)
