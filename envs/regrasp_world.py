@@ -239,6 +239,7 @@ class RegraspWorld:
         self.robot = self.world.robot
         self.client = self.world.client
         self.sensors = TactileSensors(self.robot, config.tactile)
+        self.sensors.watch(self.world.object_id)
         self.table_top = world_cfg.table_top
         self.nominal_position = np.array([*config.position, self.table_top + 0.5 * self.height
                                           + config.grasp_height])

@@ -119,7 +119,19 @@ class TactileSensors:
         grid = np.stack(np.broadcast_arrays(col[None, :] + config.center_x, 0.0,
                                             row[:, None] + config.center_z), axis=-1)
         self._taxels = grid.reshape(-1, 3)  # (rows·columns, 3) in the link frame, y to be set
-        self._tagged: set[int] = set()
+        self._watched: set[int] = set()
+
+    def watch(self, body: int) -> None:
+        """Let the skin's rays see ``body``: add a collision-filter bit to it (and nothing else).
+
+        Call it once, when the world is built. Bullet re-inserts a body whose filter changes,
+        which reorders its contacts; done before the first episode, every episode of the
+        world runs the same physics whatever the sensor config (splat or skin).
+        """
+        c = self.robot.client
+        for link in range(-1, p.getNumJoints(body, physicsClientId=c)):
+            p.setCollisionFilterGroupMask(body, link, 1 | _RAY_GROUP, -1, physicsClientId=c)
+        self._watched.add(body)
 
     def pad(self, tip: int, body: int) -> np.ndarray:
         """Pressure image (PAD_ROWS, PAD_COLUMNS) of one fingertip touching ``body``, newtons.
@@ -149,11 +161,9 @@ class TactileSensors:
                      body: int) -> np.ndarray:
         """Skin compression (PAD_ROWS, PAD_COLUMNS), metres: one ray per taxel along the normal."""
         c, cfg = self.robot.client, self.config
-        if body not in self._tagged:  # rays see the object only (collisions are unchanged)
-            for link in range(-1, p.getNumJoints(body, physicsClientId=c)):
-                p.setCollisionFilterGroupMask(body, link, 1 | _RAY_GROUP, -1,
-                                              physicsClientId=c)
-            self._tagged.add(body)
+        if body not in self._watched:
+            raise RuntimeError(f"body {body} is not watched by the skin: call "
+                               "TactileSensors.watch(body) once, before any episode")
         facing = self._facing[which]
         reach = _RAY_BEHIND + cfg.skin_depth
         start = self._taxels.copy()

@@ -134,18 +134,18 @@ def fitted_model(data_dirs: Sequence[Path], config: RegraspConfig,
                  cache_dir: Path) -> GraspModel:
     """The grasp model of one or several data sets (concatenated), fitted once and cached.
 
-    The cache file ``cache_dir/model-<key>.pt`` is keyed by the data sets' folder names,
-    meta data (episode and sensor) and sizes, the feature config, the PCA size and the seed,
-    so a grown or recollected data set refits.
+    The cache file ``cache_dir/model-<key>.pt`` is keyed by the data sets' folder names and
+    contents (a digest of every array), the feature config, the PCA settings and the seed, so
+    a grown or recollected data set refits.
     """
     parts = [load_dataset(d) for d in data_dirs]
     data = GraspDataset(*(np.concatenate(a) for a in zip(*parts, strict=True)))
-    metas = [json.loads((Path(d) / "meta.json").read_text()) if (Path(d) / "meta.json").is_file()
-             else None for d in data_dirs]
-    key = hashlib.sha1(json.dumps([[Path(d).name for d in data_dirs], metas,
-                                   [len(d.success) for d in parts], to_dict(config.features),
-                                   config.distill.components, config.antisymmetric_share,
-                                   config.seed]).encode())
+    content = hashlib.sha1()
+    for array in data:
+        content.update(np.ascontiguousarray(array).tobytes())
+    key = hashlib.sha1(json.dumps([[Path(d).name for d in data_dirs], content.hexdigest(),
+                                   to_dict(config.features), config.distill.components,
+                                   config.antisymmetric_share, config.seed]).encode())
     path = Path(cache_dir) / f"model-{key.hexdigest()[:12]}.pt"
     if path.is_file():
         return GraspModel.from_state_dict(torch.load(path, weights_only=True), config.features)

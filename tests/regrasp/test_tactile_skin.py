@@ -72,3 +72,16 @@ def test_skin_ridge_follows_the_cylinder_across_the_pads():
 def test_bad_skin_depth_is_named():
     with pytest.raises(ValueError, match="skin_depth"):
         TactileConfig(skin_depth=-0.001)
+
+
+def test_the_first_grasp_of_a_world_runs_the_physics_of_every_later_one():
+    # the skin's collision-filter bit re-inserts the object in Bullet (its contacts reorder);
+    # set when the world is built, the first episode must not differ from a repeat of it
+    world = _world(dataclasses.replace(_BOX, object="novel", mass=0.2), 0.003)
+    try:
+        offset = np.array([0.004, -0.006, 0.003, 0.05, -0.05, 0.4])
+        first, again = world.run(offset, shake=False), world.run(offset, shake=False)
+    finally:
+        world.close()
+    np.testing.assert_array_equal(first.fingers, again.fingers)
+    np.testing.assert_array_equal(first.tactile, again.tactile)
