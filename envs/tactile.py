@@ -14,8 +14,9 @@ lies, so the load is spread over the taxels by an **elastic skin** of thickness
 surface along the pad normal, the skin is compressed by ``max(0, depth − distance)`` there,
 and each taxel reads the load times its share of the compression. A cylinder then shows as a
 parabolic ridge across the pad peaking at its axis, a ball as a cap, a tilted box face as a
-gradient: the shape cues a real skin gives and four contact points do not (measured: the
-failed grasps' error across the pads is read with R² 0.6 → see ``docs/regrasp.md``). A load
+gradient: the shape cues a real skin gives and four contact points do not (measured on the
+failed grasps, ``docs/regrasp.md``: R² of the error across the pads from 5 PCA features
+0.40 → 0.54 on the box, 0.30 → 0.41 on the ball; the cylinder's stays 0.62). A load
 with no surface within the skin's reach (an edge touching the pad's rim) falls back to
 splatting each contact point with a Gaussian kernel (σ = 0.8 taxel); ``skin_depth = 0`` uses
 the splat alone (the model of data sets collected before the skin).
@@ -126,7 +127,8 @@ class TactileSensors:
 
         Call it once, when the world is built. Bullet re-inserts a body whose filter changes,
         which reorders its contacts; done before the first episode, every episode of the
-        world runs the same physics whatever the sensor config (splat or skin).
+        world runs the same physics whatever the sensor config (splat or skin). The body keeps
+        PyBullet's default filter of a dynamic body (group 1, mask all) besides the new bit.
         """
         c = self.robot.client
         for link in range(-1, p.getNumJoints(body, physicsClientId=c)):
