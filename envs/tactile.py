@@ -113,13 +113,19 @@ class TactileSensors:
         # the pad faces the other fingertip: +y or −y of its own link frame
         states = [p.getLinkState(body, t, computeForwardKinematics=True, physicsClientId=c)
                   for t in self.tips]
-        self._facing = []
+        taxels = np.stack(np.broadcast_arrays(col[None, :] + config.center_x, 0.0,
+                                              row[:, None] + config.center_z),
+                          axis=-1).reshape(-1, 3)  # (rows·columns, 3) in the link frame
+        self._reach = _RAY_BEHIND + config.skin_depth
+        self._rays = []  # per tip: skin-ray starts and ends (rows·columns, 3), link frame
         for me, other in (states, states[::-1]):
             rot = np.array(p.getMatrixFromQuaternion(me[5])).reshape(3, 3)
-            self._facing.append(float(np.sign((np.subtract(other[4], me[4]) @ rot)[1])))
-        grid = np.stack(np.broadcast_arrays(col[None, :] + config.center_x, 0.0,
-                                            row[:, None] + config.center_z), axis=-1)
-        self._taxels = grid.reshape(-1, 3)  # (rows·columns, 3) in the link frame, y to be set
+            facing = float(np.sign((np.subtract(other[4], me[4]) @ rot)[1]))
+            start = taxels.copy()
+            start[:, 1] = facing * (config.face - _RAY_BEHIND)
+            end = start.copy()
+            end[:, 1] += facing * self._reach
+            self._rays.append((start, end))
         self._watched: set[int] = set()
 
     def watch(self, body: int) -> None:
@@ -162,20 +168,14 @@ class TactileSensors:
     def _compression(self, which: int, origin: np.ndarray, rot: np.ndarray,
                      body: int) -> np.ndarray:
         """Skin compression (PAD_ROWS, PAD_COLUMNS), metres: one ray per taxel along the normal."""
-        c, cfg = self.robot.client, self.config
         if body not in self._watched:
             raise RuntimeError(f"body {body} is not watched by the skin: call "
                                "TactileSensors.watch(body) once, before any episode")
-        facing = self._facing[which]
-        reach = _RAY_BEHIND + cfg.skin_depth
-        start = self._taxels.copy()
-        start[:, 1] = facing * (cfg.face - _RAY_BEHIND)
-        end = start.copy()
-        end[:, 1] += facing * reach
+        start, end = self._rays[which]
         hits = p.rayTestBatch((origin + start @ rot.T).tolist(), (origin + end @ rot.T).tolist(),
-                              collisionFilterMask=_RAY_GROUP, physicsClientId=c)
+                              collisionFilterMask=_RAY_GROUP, physicsClientId=self.robot.client)
         fraction = np.array([h[2] if h[0] == body else 1.0 for h in hits])
-        return (reach * (1.0 - fraction)).reshape(PAD_ROWS, PAD_COLUMNS)
+        return (self._reach * (1.0 - fraction)).reshape(PAD_ROWS, PAD_COLUMNS)
 
     def _splat(self, local: np.ndarray, force: np.ndarray) -> np.ndarray:
         """Contact points (P, 3) in the link frame, normal forces (P,) → Gaussian-splat image."""
