@@ -106,13 +106,18 @@ class GraspModel:
         """Fit the dictionary, the SVM on ``data.success`` and a ``components``-PCA.
 
         ``antisymmetric_share > 0`` splits the PCA by mirror parity (module docstring).
+        Whitening ``components`` directions needs more grasps than that (a centred PCA of N
+        rows has rank N − 1); fewer raise a ``ValueError``.
         """
+        if len(data.success) <= components:
+            raise ValueError(f"a {components}-component PCA needs more than {components} "
+                             f"grasps, the data set has {len(data.success)}")
         signs = mirror_split_signs(components, antisymmetric_share)
         extractor = FeatureExtractor.fit(data, config, seed=seed)
         X = _descriptors(data.tactile, extractor.dictionary, config)
         svm = LinearSVC(C=1.0, max_iter=10000, random_state=seed).fit(X, data.success)
         if not signs.any():
-            mean, basis = _principal_axes(X, min(components, *X.shape), center=True)
+            mean, basis = _principal_axes(X, components, center=True)
         else:
             Xm = _descriptors(mirror_pads(data.tactile), extractor.dictionary, config)
             mean, even = _principal_axes(0.5 * (X + Xm), int((signs > 0).sum()), center=True)

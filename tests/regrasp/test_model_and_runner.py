@@ -63,6 +63,15 @@ def test_mirror_split_features_have_the_gripper_parity():
         again.phi(X)
 
 
+@pytest.mark.parametrize("share", [0.0, 0.4])
+def test_a_pca_larger_than_the_data_set_is_refused_by_name(share):
+    data = _synthetic(n=12)
+    with pytest.raises(ValueError, match="12-component PCA needs more than 12 grasps"):
+        GraspModel.fit(data, _CFG, components=12, seed=0, antisymmetric_share=share)
+    model = GraspModel.fit(data, _CFG, components=11, seed=0, antisymmetric_share=share)
+    assert model.encode(data.tactile)[1].shape == (12, 11)
+
+
 @pytest.mark.parametrize("bias, shaken", [(1.0, True), (-1.0, False)])
 def test_runner_shakes_only_grasps_called_stable(bias, shaken):
     rng = np.random.default_rng(0)
