@@ -105,7 +105,12 @@ def read_rows(folder: Path) -> list[dict[str, str]]:
 
 
 def markdown_table(rows: list[dict[str, str]]) -> str:
-    """Seed 000 Table 1 in markdown, success rates in percent."""
+    """Seed 000 Table 1 in markdown, success rates in percent, and the table's sampling error.
+
+    The error line gives ``50/√n`` points, the largest binomial standard error of a rate over
+    the smallest row's ``n`` grasps: two policies whose rates differ by less than about twice
+    that are not told apart by this evaluation.
+    """
     def pct(v: str) -> str:
         return "–" if v == "nan" else f"{100 * float(v):.1f}"
 
@@ -114,4 +119,8 @@ def markdown_table(rows: list[dict[str, str]]) -> str:
     for r in rows:
         lines.append(f"| {r['object']} | {r['grasps']} | " + " | ".join(
             pct(r[c]) for c in COLUMNS[2:]) + " |")
+    if rows:
+        n = min(int(r["grasps"]) for r in rows)
+        lines.append(f"\nOne binomial standard error at {n} grasps: ±{50 / n ** 0.5:.1f} points "
+                     "at a 50 % rate (95 % interval ±1.96 s.e.).")
     return "\n".join(lines)

@@ -96,6 +96,7 @@ def test_table_from_rows(tmp_path):
     table = markdown_table(read_rows(tmp_path))
     assert "| box | 10 | 50.0 | 80.0 | 90.0 | 100.0 | 85.0 | 70.0 |" in table
     assert "| novel | 10 | 40.0 | – | – | – | 60.0 | 90.0 |" in table
+    assert "standard error at 10 grasps: ±15.8 points" in table  # 100·√(0.25/10)
 
 
 def test_a_reps_checkpoint_resumes_only_on_its_own_grasp_model(tmp_path):
