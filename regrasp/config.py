@@ -51,6 +51,10 @@ class REPSRunConfig:
     noise on the adjustment and a weighted-regression update (contextual REPS), see
     :class:`~regrasp.policy.LinearRegraspPolicy`."""
 
+    bias: bool = False
+    """Affine policy ``W [φ; 1]``, 36 weights: a constant adjustment becomes learnable
+    (False: the seed's 30-weight linear map; :class:`~regrasp.policy.LinearRegraspPolicy`)."""
+
     def __post_init__(self) -> None:
         if self.exploration not in EXPLORATIONS:
             raise ValueError(f"reps.exploration must be 'parameter' or 'action', got "

@@ -1,7 +1,10 @@
 """Linear regrasp policies learned with episodic REPS (seed 001 §IV, seed 000 §2.2).
 
 A policy maps ``(x, y, z, α, β, γ) = W φ`` (seed 000 eq. 1), ``W`` 6 × 5, φ the 5 largest
-PCA components of the ST-HMP features of the failed grasp (whitened). The seed explores with
+PCA components of the ST-HMP features of the failed grasp (whitened). With ``bias`` the map
+is affine, ``W [φ; 1]`` (36 weights): the features are zero-mean, so only a constant input
+can say "turn the hand by 45°", which the box needs and its touch cannot tell
+(``docs/regrasp.md``, round 5). The seed explores with
 a Gaussian N(μ, Σ) over θ, W's 30 weights; ``exploration="action"`` adds Gaussian noise to
 the adjustment instead (contextual REPS). The adjustment is made in that grasp's hand frame
 (:func:`~envs.regrasp_world.compose_adjustment`). Rewards (seed 001 §V-B): 0 the regrasp is
@@ -47,21 +50,24 @@ def regrasp_reward(outcome: GraspOutcome) -> float:
 class LinearRegraspPolicy:
     """A linear map W (6 × n) from features (n,) to a 6-DoF adjustment, and its exploration.
 
-    ``exploration="parameter"`` (the seed's): a Gaussian over θ, W's 6·n weights; each
-    regrasp draws θ ~ N(μ, Σ) and adjusts by ``W_θ φ``. ``"action"``: each regrasp adjusts by
-    ``W φ + ε``, ε ~ N(0, Σ) (6-D), and the update is the weighted regression of
+    ``exploration="parameter"`` (the seed's): a Gaussian over θ, W's 6·m weights; each
+    regrasp draws θ ~ N(μ, Σ) and adjusts by ``W_θ u``. ``"action"``: each regrasp adjusts by
+    ``W u + ε``, ε ~ N(0, Σ) (6-D), and the update is the weighted regression of
     :func:`~gps.reps.reps_linear_gaussian_update`. Both start with the same adjustment spread
-    for whitened features.
+    for whitened features. The inputs u are the n features φ, and a constant 1 after them
+    with ``bias`` (m = n + 1).
 
     Attributes:
-        mean: μ, row-major ``W`` (6·n,).
-        cov: Σ, (6·n, 6·n) over the weights or (6, 6) over the adjustment.
+        mean: μ, row-major ``W`` (6·m,).
+        cov: Σ, (6·m, 6·m) over the weights or (6, 6) over the adjustment.
         exploration: ``"parameter"`` or ``"action"``.
+        bias: The last column of ``W`` multiplies a constant 1 (an affine policy).
     """
 
     mean: np.ndarray
     cov: np.ndarray
     exploration: str = "parameter"
+    bias: bool = False
 
     def __post_init__(self) -> None:
         if self.exploration not in EXPLORATIONS:
@@ -70,48 +76,67 @@ class LinearRegraspPolicy:
 
     @classmethod
     def initial(cls, components: int, init_std: tuple[float, ...],
-                exploration: str = "parameter") -> LinearRegraspPolicy:
+                exploration: str = "parameter", bias: bool = False) -> LinearRegraspPolicy:
         """W = 0 and a diagonal Σ.
 
-        Σ gives each of output k's weights the std ``init_std[k]``, or the adjustment the
-        matching std ``√n · init_std[k]`` (unit-variance features).
+        Σ gives each of output k's weights the std ``init_std[k]`` (the bias weight too, its
+        input 1 being as large as a whitened feature), or the adjustment the std
+        ``√n · init_std[k]`` of n unit-variance features, with or without the bias.
         """
         std = np.asarray(init_std, dtype=np.float64)
+        m = components + int(bias)
         if exploration == "action":
-            return cls(np.zeros(6 * components), np.diag(components * std**2), exploration)
-        return cls(np.zeros(6 * components), np.diag(np.repeat(std, components)**2),
-                   exploration)
+            return cls(np.zeros(6 * m), np.diag(components * std**2), exploration, bias)
+        return cls(np.zeros(6 * m), np.diag(np.repeat(std, m)**2), exploration, bias)
 
     def state_dict(self) -> dict[str, Any]:
         """Plain tensors and a string (``torch.load(weights_only=True)`` safe)."""
         return {"mean": torch.from_numpy(self.mean), "cov": torch.from_numpy(self.cov),
-                "exploration": self.exploration}
+                "exploration": self.exploration, "bias": self.bias}
 
     @classmethod
     def from_state_dict(cls, state: dict[str, Any]) -> LinearRegraspPolicy:
         """Rebuild what :meth:`state_dict` saved.
 
-        Files without ``exploration`` predate it and explored in the parameters.
+        Files without ``exploration`` predate it and explored in the parameters; files
+        without ``bias`` are linear.
         """
         return cls(state["mean"].numpy(), state["cov"].numpy(),
-                   state.get("exploration", "parameter"))
+                   state.get("exploration", "parameter"), bool(state.get("bias", False)))
 
     @property
     def W(self) -> np.ndarray:
-        """The mean map (6, n)."""
+        """The mean map (6, m): n feature columns, then the bias column with ``bias``."""
         return self.mean.reshape(6, -1)
+
+    @property
+    def components(self) -> int:
+        """n, the features the policy reads."""
+        return self.W.shape[1] - int(self.bias)
+
+    def inputs(self, phi: np.ndarray) -> np.ndarray:
+        """The inputs u (..., m): φ's first n features (..., ≥ n), then a 1 with ``bias``."""
+        u = np.asarray(phi, dtype=np.float64)[..., :self.components]
+        if self.bias:
+            u = np.concatenate([u, np.ones((*u.shape[:-1], 1))], axis=-1)
+        return u
+
+    def act(self, phi: np.ndarray) -> np.ndarray:
+        """The mean adjustments (..., 6) for features φ (..., ≥ n)."""
+        return self.inputs(phi) @ self.W.T
 
     def explore(self, phi: np.ndarray, rng: np.random.Generator
                 ) -> tuple[np.ndarray, np.ndarray]:
-        """A sampled adjustment (6,) for features φ (n,), and the sample the update uses.
+        """A sampled adjustment (6,) for features φ (≥ n,), and the sample the update uses.
 
-        The sample is the drawn weights θ (6·n,), or the adjustment itself.
+        The sample is the drawn weights θ (6·m,), or the adjustment itself.
         """
+        u = self.inputs(phi)
         if self.exploration == "action":
-            a = self.W @ phi + rng.multivariate_normal(np.zeros(6), self.cov)
+            a = self.W @ u + rng.multivariate_normal(np.zeros(6), self.cov)
             return a, a
         theta = rng.multivariate_normal(self.mean, self.cov)
-        return theta.reshape(6, -1) @ phi, theta
+        return theta.reshape(6, -1) @ u, theta
 
     def updated(self, samples: np.ndarray, phis: np.ndarray, rewards: np.ndarray,
                 epsilon: float, ridge: np.ndarray) -> LinearRegraspPolicy:
@@ -120,10 +145,11 @@ class LinearRegraspPolicy:
         ``ridge`` (Σ's size) floors Σ's diagonal.
         """
         if self.exploration == "action":
-            W, cov, _ = reps_linear_gaussian_update(phis, samples, rewards, epsilon, ridge)
-            return LinearRegraspPolicy(W.ravel(), cov, "action")
+            W, cov, _ = reps_linear_gaussian_update(self.inputs(phis), samples, rewards,
+                                                    epsilon, ridge)
+            return LinearRegraspPolicy(W.ravel(), cov, "action", self.bias)
         mean, cov, _ = reps_update(samples, rewards, epsilon, ridge)
-        return LinearRegraspPolicy(mean, cov, "parameter")
+        return LinearRegraspPolicy(mean, cov, "parameter", self.bias)
 
 
 def learn_policy(grasp: Callable[[np.ndarray, bool], list[GraspOutcome]],
@@ -156,7 +182,8 @@ def learn_policy(grasp: Callable[[np.ndarray, bool], list[GraspOutcome]],
     Returns:
         The final policy and the mean reward of each batch (the learning curve).
     """
-    policy = LinearRegraspPolicy.initial(config.components, config.init_std, config.exploration)
+    policy = LinearRegraspPolicy.initial(config.components, config.init_std, config.exploration,
+                                         config.bias)
     ridge = config.min_std**2 * np.diag(policy.cov)
     N = config.samples_per_update
     curve: list[float] = []
@@ -164,8 +191,11 @@ def learn_policy(grasp: Callable[[np.ndarray, bool], list[GraspOutcome]],
         if start[0].exploration != config.exploration:
             raise ValueError(f"cannot resume a {start[0].exploration}-exploring search with "
                              f"reps.exploration={config.exploration!r}")
+        if start[0].bias != config.bias:
+            raise ValueError(f"cannot resume a search with bias={start[0].bias} with "
+                             f"reps.bias={config.bias}")
         policy = LinearRegraspPolicy(start[0].mean.copy(), start[0].cov.copy(),
-                                     start[0].exploration)
+                                     start[0].exploration, start[0].bias)
         curve = list(start[1])
     for update in range(len(curve), config.updates):
         samples: list[np.ndarray] = []

@@ -44,8 +44,7 @@ class TrainedObject:
 
     def correction(self, phi: np.ndarray) -> np.ndarray:
         """The mean policy's adjustments (N, 6) for PCA features (N, ≥ 5)."""
-        W = self.policy.W
-        return phi[:, :W.shape[1]] @ W.T
+        return self.policy.act(phi)
 
 
 def train_object(name: str, config: RegraspConfig, data_dir: Path, grasps: int = 300,

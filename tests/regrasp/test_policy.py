@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from envs.regrasp_world import hand_position_error
+from envs.regrasp_world import NOMINAL_ROTATION, hand_position_error
 from regrasp.config import REPSRunConfig
 from regrasp.policy import GraspOutcome, LinearRegraspPolicy, learn_policy, regrasp_reward
 
@@ -90,3 +90,49 @@ def test_a_search_does_not_resume_with_the_other_exploration():
                      np.random.default_rng(0), start=start)
     with pytest.raises(ValueError, match="exploration"):
         REPSRunConfig(exploration="weights")
+
+
+def test_only_the_affine_policy_learns_a_constant_correction():
+    """Every grasp misses by the same 1 cm in the hand frame and the features are noise:
+    the remedy is a constant adjustment, which the seed's linear map of zero-mean features
+    cannot output and the bias column can."""
+    rng = np.random.default_rng(0)
+    miss = 0.01
+
+    def grasp(offsets, regrasp):
+        err = hand_position_error(offsets)[:, 0]
+        return [GraspOutcome(rng.normal(size=5), bool(abs(e) < 0.004), bool(abs(e) < 0.004))
+                for e in err]
+
+    def random_grasps(n):  # the hand's own x is off by `miss`, nothing else
+        o = np.zeros((n, 6))
+        o[:, :3] = NOMINAL_ROTATION @ [miss, 0.0, 0.0]
+        return o
+
+    curves, policies = {}, {}
+    for bias in (False, True):
+        cfg = REPSRunConfig(updates=6, samples_per_update=100, exploration="action",
+                            init_std=(0.003, 0.003, 0.003, 0.001, 0.001, 0.001), bias=bias)
+        policies[bias], curves[bias] = learn_policy(grasp, random_grasps, cfg,
+                                                    np.random.default_rng(1))
+    assert np.mean(curves[True][-2:]) > 0.8 > 0.3 > np.mean(curves[False][-2:])
+    assert policies[True].W.shape == (6, 6) and policies[False].W.shape == (6, 5)
+    assert policies[True].W[0, -1] == pytest.approx(-miss, abs=0.003)  # undoes the miss
+
+
+@pytest.mark.parametrize("exploration", ["parameter", "action"])
+def test_an_affine_policy_acts_saves_and_resumes_as_itself(exploration):
+    policy = LinearRegraspPolicy.initial(5, (0.003,) * 6, exploration, bias=True)
+    policy.mean[:] = np.arange(36.0)
+    phi = np.arange(7.0)  # extra features beyond the 5 are ignored
+    W = np.arange(36.0).reshape(6, 6)
+    np.testing.assert_allclose(policy.act(phi), W[:, :5] @ phi[:5] + W[:, 5])
+    if exploration == "parameter":
+        assert policy.cov.shape == (36, 36)
+    again = LinearRegraspPolicy.from_state_dict(policy.state_dict())
+    assert again.bias and again.components == 5
+    np.testing.assert_allclose(again.act(phi[None]), policy.act(phi)[None])
+    cfg = REPSRunConfig(updates=2, exploration=exploration)  # bias=False
+    with pytest.raises(ValueError, match="bias"):
+        learn_policy(lambda o, r: [], lambda n: np.zeros((n, 6)), cfg,
+                     np.random.default_rng(0), start=(policy, [0.1]))
