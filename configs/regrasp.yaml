@@ -17,4 +17,7 @@ reps:
   updates: 10
   samples_per_update: 100
   exploration: action
+  # true: affine policy W [phi; 1] (36 weights), measured in docs/regrasp.md round 5 (box +7
+  # points after one regrasp, cylinder -4); false is the seed's linear 30-weight map.
+  bias: false
 seed: 0
