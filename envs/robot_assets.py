@@ -132,15 +132,18 @@ def _generated_urdf(source: Path, visual: str) -> Path:
 
     The URDF is written last and atomically, after all its meshes: its presence marks a
     complete cache entry, so a crash mid-generation is simply redone by the next caller.
+    Its mesh paths are absolute paths into the installed package, so the key includes the
+    package's location: two environments sharing one cache (or a reinstall elsewhere) never
+    read each other's entries.
     """
+    share = package_share_dir()
     params = (f"{_GENERATOR_VERSION}|{visual}|{_KEEP_FRACTION}|{_MIN_FACES}|{_MAX_FACES}|"
-              f"{_CLUSTER_CELLS}")
+              f"{_CLUSTER_CELLS}|{share.absolute()}")
     key = hashlib.sha256(source.read_bytes() + params.encode()).hexdigest()[:16]
     folder = cache_dir("robots") / f"baxter_{visual}_{key}"
     urdf = folder / "baxter.urdf"
     if not urdf.is_file():
         tree = ET.parse(source)
-        share = package_share_dir()
         for link in tree.getroot().iter("link"):
             _rewrite_link(link, visual, share, folder)
         atomic_write_text(urdf, ET.tostring(tree.getroot(), encoding="unicode"))

@@ -76,3 +76,19 @@ def test_cache_is_reused_and_regenerated_when_incomplete():
 def test_bad_visual_mode():
     with pytest.raises(ValueError, match="visual must be one of"):
         baxter_urdf_path("wireframe")
+
+
+def test_an_install_elsewhere_does_not_reuse_another_installs_cache(tmp_path, monkeypatch):
+    """Generated URDFs hold absolute mesh paths; a cache shared by two environments must
+    not hand one the other's (the second venv then failed to load a deleted path)."""
+    import envs.robot_assets as assets
+
+    real = assets.package_share_dir()
+    first = baxter_urdf_path("none")
+    elsewhere = tmp_path / "share"
+    elsewhere.symlink_to(real, target_is_directory=True)  # the same files, another install
+    monkeypatch.setattr(assets, "package_share_dir", lambda: elsewhere)
+    second = baxter_urdf_path("none")
+    assert second != first
+    meshes = _mesh_files(second)
+    assert meshes and all(m.startswith(str(elsewhere)) for m in meshes)
