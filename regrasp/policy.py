@@ -48,7 +48,7 @@ def regrasp_reward(outcome: GraspOutcome) -> float:
 
 @dataclass
 class LinearRegraspPolicy:
-    """A linear map W (6 × n) from features (n,) to a 6-DoF adjustment, and its exploration.
+    """A linear (affine with ``bias``) map W from features to a 6-DoF adjustment, and its noise.
 
     ``exploration="parameter"`` (the seed's): a Gaussian over θ, W's 6·m weights; each
     regrasp draws θ ~ N(μ, Σ) and adjusts by ``W_θ u``. ``"action"``: each regrasp adjusts by
