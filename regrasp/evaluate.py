@@ -68,7 +68,6 @@ def evaluate_object(name: str, config: RegraspConfig, trained: TrainedObject | N
             return row
         held = held0.copy()
         chains = {i: (offsets[i], first[i]) for i in np.flatnonzero(~verdict)}
-        k = config.reps.components
         for r in range(1, config.reps.max_regrasps + 1):
             ids = list(chains)
             if not ids:
@@ -76,7 +75,7 @@ def evaluate_object(name: str, config: RegraspConfig, trained: TrainedObject | N
                 continue
             moved = compose_adjustment(
                 np.array([chains[i][0] for i in ids]),
-                np.array([trained.policy.explore(chains[i][1].phi["own"][:k], rng)[0]
+                np.array([trained.policy.explore(chains[i][1].phi["own"], rng)[0]
                           for i in ids]))
             results = runner.run(moved, "always")
             for i, o, res in zip(ids, moved, results, strict=True):
