@@ -15,7 +15,9 @@ a valid covariance. Pure numpy/scipy: no simulator.
 :func:`reps_linear_gaussian_update` is the same step for a policy that explores in its
 actions rather than its parameters: ``a ~ N(W s, Σ)`` for a context ``s`` (contextual REPS,
 Kupcsik et al. 2013; Deisenroth et al. 2013 §2.4.3), whose weighted ML fit is a weighted
-linear regression of the actions on the contexts.
+linear regression of the actions on the contexts; :func:`reps_mixture_update` the step for a
+mixture of such policies, whose modes can hold several solutions a single Gaussian would
+average.
 """
 
 from __future__ import annotations
@@ -23,7 +25,8 @@ from __future__ import annotations
 import numpy as np
 from scipy.optimize import minimize
 
-__all__ = ["reps_dual", "reps_linear_gaussian_update", "reps_update", "reps_weights"]
+__all__ = ["reps_dual", "reps_linear_gaussian_update", "reps_mixture_update", "reps_update",
+           "reps_weights"]
 
 
 def reps_dual(eta: float, R: np.ndarray, epsilon: float) -> tuple[float, float]:
@@ -125,13 +128,87 @@ def reps_linear_gaussian_update(contexts: np.ndarray, actions: np.ndarray, R: np
     Returns:
         New W (d, k), new Σ (d, d), and η*.
     """
+    d, eta = reps_weights(R, epsilon)
+    W, cov = _weighted_linear_gaussian(contexts, actions, d, ridge, regularization)
+    return W, cov, eta
+
+
+def reps_mixture_update(contexts: np.ndarray, actions: np.ndarray, R: np.ndarray,
+                        epsilon: float, previous: list[tuple[np.ndarray, np.ndarray]],
+                        weights: np.ndarray, ridge: np.ndarray | float = 1e-6,
+                        regularization: float = 1e-6, iterations: int = 20,
+                        min_effective: float | None = None,
+                        ) -> tuple[list[tuple[np.ndarray, np.ndarray]], np.ndarray, float]:
+    """One REPS update of a mixture of linear-Gaussian policies ``Σₖ pₖ N(a | Wₖ s, Σₖ)``.
+
+    REPS weights the samples by their returns (the same dᵢ as :func:`reps_update`), and the
+    new policy is the dᵢ-weighted maximum-likelihood mixture, fitted by EM from the old one:
+    responsibilities ``rᵢₖ ∝ pₖ N(aᵢ | Wₖ sᵢ, Σₖ)``, then per mode the weighted regression of
+    :func:`reps_linear_gaussian_update` with weights ``dᵢ rᵢₖ`` and ``pₖ = Σᵢ dᵢ rᵢₖ``. A
+    single Gaussian whose samples succeed at ``+a`` and at ``−a`` moves its mean to their
+    average, which may fail; EM gives each success to the mode nearest it, so modes pull
+    apart onto the separate solutions, and a mode left without successes loses its weight.
+    The KL bound holds for the weights as in REPS; the mixture fit is their M-projection (as
+    for GMM policies in Deisenroth et al. 2013 §2.4.2), exact only in the limit of separated
+    modes.
+
+    Args:
+        contexts: Contexts sᵢ (N, k).
+        actions: Actions aᵢ (N, d) taken by the old policy in them.
+        R: Returns (N,).
+        epsilon: KL bound ε.
+        previous: The old modes' ``(W, Σ)``, EM's start.
+        weights: The old mode probabilities (K,).
+        ridge: Added to each Σ's diagonal, scalar or (d,).
+        regularization: λ of each mode's regression.
+        iterations: EM iterations.
+        min_effective: A mode whose weighted samples count fewer than this (effective sample
+            size ``(Σw)² / Σw²`` of its weights ``wᵢ = dᵢ rᵢₖ``) keeps its W and Σ, whose
+            fit they could not support; default k + 1.
+
+    Returns:
+        The new modes' ``(W, Σ)``, their probabilities (K,), and η*.
+    """
     S = np.asarray(contexts, dtype=np.float64)
     A = np.asarray(actions, dtype=np.float64)
+    if len(previous) != len(weights):
+        raise ValueError(f"{len(previous)} modes but {len(weights)} weights")
+    floor = S.shape[1] + 1 if min_effective is None else min_effective
     d, eta = reps_weights(R, epsilon)
+    modes, p = list(previous), np.asarray(weights, dtype=np.float64)
+    for _ in range(iterations):
+        log_r = np.stack([np.log(max(pk, 1e-300)) + _log_gaussian(A - S @ W.T, cov)
+                          for pk, (W, cov) in zip(p, modes, strict=True)], axis=1)
+        r = np.exp(log_r - log_r.max(axis=1, keepdims=True))
+        r /= r.sum(axis=1, keepdims=True)
+        w = d[:, None] * r  # (N, K)
+        p = w.sum(axis=0)
+        for k in range(len(modes)):
+            if p[k] > 0 and p[k]**2 >= floor * float(w[:, k] @ w[:, k]):
+                modes[k] = _weighted_linear_gaussian(S, A, w[:, k] / p[k], ridge,
+                                                     regularization)
+        p = p / p.sum()
+    return modes, p, eta
+
+
+def _log_gaussian(residuals: np.ndarray, cov: np.ndarray) -> np.ndarray:
+    """Log N(residuals | 0, cov) per row (N,)."""
+    L = np.linalg.cholesky(cov)
+    z = np.linalg.solve(L, residuals.T)
+    return -0.5 * (z**2).sum(axis=0) - np.log(np.diag(L)).sum() \
+        - 0.5 * residuals.shape[1] * np.log(2 * np.pi)
+
+
+def _weighted_linear_gaussian(contexts: np.ndarray, actions: np.ndarray, d: np.ndarray,
+                              ridge: np.ndarray | float, regularization: float,
+                              ) -> tuple[np.ndarray, np.ndarray]:
+    """Weighted ML fit (W, Σ) of ``a ~ N(W s, Σ)`` with weights d summing to 1."""
+    S = np.asarray(contexts, dtype=np.float64)
+    A = np.asarray(actions, dtype=np.float64)
     Sd = S * d[:, None]
     W = np.linalg.solve(S.T @ Sd + regularization * np.eye(S.shape[1]), Sd.T @ A).T
     res = A - S @ W.T
     Z = 1.0 - float(d @ d)
     cov = (d[:, None] * res).T @ res / max(Z, 1e-12)
     cov = 0.5 * (cov + cov.T) + np.diag(np.broadcast_to(ridge, (A.shape[1],)))
-    return W, cov, eta
+    return W, cov

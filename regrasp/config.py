@@ -55,9 +55,21 @@ class REPSRunConfig:
     """Affine policy ``W [φ; 1]``, 36 weights: a constant adjustment becomes learnable
     (False: the seed's 30-weight linear map; :class:`~regrasp.policy.LinearRegraspPolicy`)."""
 
+    modes: int = 1
+    """Modes of a mixture policy (``exploration: action`` only): each regrasp draws a mode,
+    then its adjustment; several modes can hold solutions that one Gaussian would average,
+    such as the box's turn by +45° or −45° (:class:`~regrasp.policy.MixtureRegraspPolicy`).
+    1: one linear-Gaussian policy, the seed's."""
+
     def __post_init__(self) -> None:
         if self.exploration not in EXPLORATIONS:
             raise ValueError(f"reps.exploration must be 'parameter' or 'action', got "
+                             f"{self.exploration!r}")
+        if self.modes < 1:
+            raise ValueError(f"reps.modes must be >= 1, got {self.modes}")
+        if self.modes > 1 and self.exploration != "action":
+            raise ValueError(f"reps.modes={self.modes} needs reps.exploration='action' (a "
+                             "mixture's modes are fitted by weighted regression), got "
                              f"{self.exploration!r}")
 
 
@@ -108,6 +120,9 @@ class RegraspConfig:
     antisymmetric_share: float = 0.4
     """Share of the policies' PCA inputs that are odd under the gripper's mirror symmetry
     (:mod:`regrasp.model`): 2 of 5, 8 of 20. 0 is the seed's plain PCA."""
+    odd_window: float = 1.0
+    """Share of the sensing window, from its start, that the odd features read
+    (:mod:`regrasp.model`); 1 reads all of it."""
     reps: REPSRunConfig = field(default_factory=REPSRunConfig)
     """Policy search."""
     distill: DistillConfig = field(default_factory=DistillConfig)
@@ -119,6 +134,8 @@ class RegraspConfig:
         if not 0.0 <= self.antisymmetric_share < 1.0:
             raise ValueError(f"antisymmetric_share must be in [0, 1), got "
                              f"{self.antisymmetric_share}")
+        if not 0.0 < self.odd_window <= 1.0:
+            raise ValueError(f"odd_window must be in (0, 1], got {self.odd_window}")
 
     def episode_for(self, name: str) -> EpisodeConfig:
         """The episode config of object ``name``."""

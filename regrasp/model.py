@@ -14,7 +14,11 @@ linear policy on them cannot output an odd adjustment such as the closing-direct
 instead the principal components of the even part ``(x + x̃)/2`` and of the odd part
 ``(x − x̃)/2`` of each descriptor ``x`` and its mirror image's ``x̃``, interleaved so that the
 first ``k`` features hold ``round(s·k)`` odd ones (3 + 2 of 5 and 12 + 8 of 20 at s = 0.4);
-``s = 0`` is the seed's plain PCA.
+``s = 0`` is the seed's plain PCA. With ``odd_window = f < 1`` the odd axes read only the
+temporal-pyramid cells within the first ``f`` of the sensing window
+(:func:`~regrasp.sthmp.early_cells`): which pad touches first tells the closing-direction
+error, and once the closing has centred the object between the pads the odd part holds
+little but noise (``docs/regrasp.md``, round 5).
 
 Its state is plain tensors, so it saves with ``torch.save`` and loads with
 ``weights_only=True``; prediction and projection are numpy, no sklearn object is kept.
@@ -33,7 +37,7 @@ from sklearn.svm import LinearSVC
 from envs.tactile import mirror_pads
 from regrasp.data import GraspDataset
 from regrasp.predictor import FeatureExtractor
-from regrasp.sthmp import STHMPConfig, sthmp_features
+from regrasp.sthmp import STHMPConfig, early_cells, sthmp_features
 
 __all__ = ["GraspModel", "mirror_split_signs"]
 
@@ -102,12 +106,14 @@ class GraspModel:
 
     @classmethod
     def fit(cls, data: GraspDataset, config: STHMPConfig, components: int = 20,
-            seed: int = 0, antisymmetric_share: float = 0.0) -> GraspModel:
+            seed: int = 0, antisymmetric_share: float = 0.0,
+            odd_window: float = 1.0) -> GraspModel:
         """Fit the dictionary, the SVM on ``data.success`` and a ``components``-PCA.
 
-        ``antisymmetric_share > 0`` splits the PCA by mirror parity (module docstring).
-        Whitening ``components`` directions needs more grasps than that (a centred PCA of N
-        rows has rank N − 1); fewer raise a ``ValueError``.
+        ``antisymmetric_share > 0`` splits the PCA by mirror parity, and ``odd_window < 1``
+        confines the odd axes to the start of the window (module docstring). Whitening
+        ``components`` directions needs more grasps than that (a centred PCA of N rows has
+        rank N − 1); fewer raise a ``ValueError``.
         """
         if len(data.success) <= components:
             raise ValueError(f"a {components}-component PCA needs more than {components} "
@@ -121,7 +127,12 @@ class GraspModel:
         else:
             Xm = _descriptors(mirror_pads(data.tactile), extractor.dictionary, config)
             mean, even = _principal_axes(0.5 * (X + Xm), int((signs > 0).sum()), center=True)
-            _, odd = _principal_axes(0.5 * (X - Xm), int((signs < 0).sum()), center=False)
+            Z = 0.5 * (X - Xm)
+            if odd_window < 1.0:  # zero outside the early cells: so are the odd axes
+                keep = np.zeros(sum(config.temporal_levels), dtype=bool)
+                keep[early_cells(config.temporal_levels, odd_window)] = True
+                Z = (Z.reshape(len(Z), len(keep), -1) * keep[:, None]).reshape(Z.shape)
+            _, odd = _principal_axes(Z, int((signs < 0).sum()), center=False)
             basis = np.zeros((components, X.shape[1]))
             basis[signs > 0], basis[signs < 0] = 0.5 * even, 0.5 * odd
         return cls(config, extractor.dictionary, svm.coef_[0].astype(np.float64),

@@ -9,10 +9,13 @@ a Gaussian N(μ, Σ) over θ, W's 30 weights; ``exploration="action"`` adds Gaus
 the adjustment instead (contextual REPS). The adjustment is made in that grasp's hand frame
 (:func:`~envs.regrasp_world.compose_adjustment`). Rewards (seed 001 §V-B): 0 the regrasp is
 predicted to fail, 0.5 predicted to hold but dropped while shaking, 1 held.
+:class:`MixtureRegraspPolicy` (``reps.modes > 1``) holds several such maps and draws one per
+regrasp, for objects with more than one way out of a failed grasp.
 """
 
 from __future__ import annotations
 
+import copy
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any, NamedTuple
@@ -21,10 +24,11 @@ import numpy as np
 import torch
 
 from envs.regrasp_world import compose_adjustment
-from gps.reps import reps_linear_gaussian_update, reps_update
+from gps.reps import reps_linear_gaussian_update, reps_mixture_update, reps_update
 from regrasp.config import EXPLORATIONS, REPSRunConfig
 
-__all__ = ["EXPLORATIONS", "GraspOutcome", "LinearRegraspPolicy", "learn_policy",
+__all__ = ["EXPLORATIONS", "GraspOutcome", "LinearRegraspPolicy", "MixtureRegraspPolicy",
+           "RegraspPolicy", "initial_policy", "learn_policy", "policy_from_state_dict",
            "regrasp_reward"]
 
 
@@ -152,13 +156,153 @@ class LinearRegraspPolicy:
         return LinearRegraspPolicy(mean, cov, "parameter", self.bias)
 
 
+@dataclass
+class MixtureRegraspPolicy:
+    """A mixture of action-exploring linear (or affine) regrasp policies (``reps.modes``).
+
+    Each regrasp draws mode k with probability ``weights[k]``, then its adjustment
+    ``Wₖ u + ε``, ε ~ N(0, Σₖ); the update (:func:`~gps.reps.reps_mixture_update`) refits
+    the mixture to the REPS-weighted adjustments by EM. A failed
+    box grasp near its diagonal is recovered by a 45° turn either way; one Gaussian rewarded
+    on both sides averages the turns to none (``docs/regrasp.md``, round 5), two modes can
+    each keep one. The mean policy (:meth:`act`, what is distilled) is the most probable
+    mode's map: the mixture's mean would be that average again.
+
+    Attributes:
+        modes: The modes, each ``exploration="action"``, all with the same inputs.
+        weights: Mode probabilities (K,), summing to 1.
+    """
+
+    modes: list[LinearRegraspPolicy]
+    weights: np.ndarray
+
+    def __post_init__(self) -> None:
+        if any(m.exploration != "action" or m.bias != self.modes[0].bias
+               or m.W.shape != self.modes[0].W.shape for m in self.modes):
+            raise ValueError("a mixture's modes must all explore in the action and share "
+                             "their inputs")
+        if len(self.weights) != len(self.modes):
+            raise ValueError(f"{len(self.modes)} modes but {len(self.weights)} weights")
+
+    @classmethod
+    def initial(cls, modes: int, components: int, init_std: tuple[float, ...],
+                bias: bool, rng: np.random.Generator) -> MixtureRegraspPolicy:
+        """Equal weights and modes that start apart, with the action spread Σ₀ of one policy.
+
+        Σ₀ is :meth:`LinearRegraspPolicy.initial`'s. Identical modes would see alike samples
+        and stay alike. An affine mode's constant starts at an adjustment drawn from N(0, Σ₀),
+        as k-means starts its centres at data points, and its feature weights at 0; a linear
+        mode's weights are drawn with std
+        ``init_std[k]`` each (output k).
+        """
+        base = LinearRegraspPolicy.initial(components, init_std, "action", bias)
+        m = base.W.shape[1]
+        means = []
+        for _ in range(modes):
+            if bias:
+                W = np.zeros((6, m))
+                W[:, -1] = rng.multivariate_normal(np.zeros(6), base.cov)
+            else:
+                W = rng.normal(0.0, np.asarray(init_std, dtype=np.float64)[:, None], (6, m))
+            means.append(W.ravel())
+        return cls([LinearRegraspPolicy(mean, base.cov.copy(), "action", bias)
+                    for mean in means], np.full(modes, 1.0 / modes))
+
+    @property
+    def exploration(self) -> str:
+        """Always ``"action"``."""
+        return "action"
+
+    @property
+    def bias(self) -> bool:
+        """Whether the modes are affine."""
+        return self.modes[0].bias
+
+    @property
+    def components(self) -> int:
+        """n, the features the policy reads."""
+        return self.modes[0].components
+
+    @property
+    def likeliest(self) -> LinearRegraspPolicy:
+        """The most probable mode."""
+        return self.modes[int(np.argmax(self.weights))]
+
+    @property
+    def W(self) -> np.ndarray:
+        """The most probable mode's map (6, m)."""
+        return self.likeliest.W
+
+    def inputs(self, phi: np.ndarray) -> np.ndarray:
+        """The inputs u (..., m), as :meth:`LinearRegraspPolicy.inputs`."""
+        return self.modes[0].inputs(phi)
+
+    def act(self, phi: np.ndarray) -> np.ndarray:
+        """The most probable mode's mean adjustments (..., 6)."""
+        return self.likeliest.act(phi)
+
+    def explore(self, phi: np.ndarray, rng: np.random.Generator
+                ) -> tuple[np.ndarray, np.ndarray]:
+        """A sampled adjustment (6,), twice (the update refits the modes to the actions)."""
+        k = int(rng.choice(len(self.modes), p=self.weights))
+        return self.modes[k].explore(phi, rng)
+
+    def updated(self, samples: np.ndarray, phis: np.ndarray, rewards: np.ndarray,
+                epsilon: float, ridge: np.ndarray) -> MixtureRegraspPolicy:
+        """The REPS update from ``explore``'s actions (N, 6), features (N, n), rewards (N,)."""
+        fitted, weights, _ = reps_mixture_update(
+            self.inputs(phis), samples, rewards, epsilon, [(m.W, m.cov) for m in self.modes],
+            self.weights, ridge)
+        return MixtureRegraspPolicy([LinearRegraspPolicy(W.ravel(), cov, "action", self.bias)
+                                     for W, cov in fitted], weights)
+
+    def state_dict(self) -> dict[str, Any]:
+        """Plain tensors and a string (``torch.load(weights_only=True)`` safe)."""
+        return {"mean": torch.from_numpy(np.stack([m.mean for m in self.modes])),
+                "cov": torch.from_numpy(np.stack([m.cov for m in self.modes])),
+                "mode_weights": torch.from_numpy(np.asarray(self.weights, dtype=np.float64)),
+                "exploration": "action", "bias": self.bias}
+
+    @classmethod
+    def from_state_dict(cls, state: dict[str, Any]) -> MixtureRegraspPolicy:
+        """Rebuild what :meth:`state_dict` saved."""
+        bias = bool(state["bias"])
+        return cls([LinearRegraspPolicy(mean, cov, "action", bias)
+                    for mean, cov in zip(state["mean"].numpy(), state["cov"].numpy(),
+                                         strict=True)], state["mode_weights"].numpy())
+
+
+RegraspPolicy = LinearRegraspPolicy | MixtureRegraspPolicy
+"""Either form of a learned regrasp policy."""
+
+
+def policy_from_state_dict(state: dict[str, Any]) -> RegraspPolicy:
+    """Rebuild either policy from its ``state_dict`` (a mixture's holds ``mode_weights``)."""
+    if "mode_weights" in state:
+        return MixtureRegraspPolicy.from_state_dict(state)
+    return LinearRegraspPolicy.from_state_dict(state)
+
+
+def initial_policy(config: REPSRunConfig, rng: np.random.Generator) -> RegraspPolicy:
+    """The policy a search starts from: ``config.modes`` modes (one: linear, W = 0)."""
+    if config.modes > 1:
+        return MixtureRegraspPolicy.initial(config.modes, config.components, config.init_std,
+                                            config.bias, rng)
+    return LinearRegraspPolicy.initial(config.components, config.init_std, config.exploration,
+                                       config.bias)
+
+
+def _mode_count(policy: RegraspPolicy) -> int:
+    return len(policy.modes) if isinstance(policy, MixtureRegraspPolicy) else 1
+
+
 def learn_policy(grasp: Callable[[np.ndarray, bool], list[GraspOutcome]],
                  random_grasps: Callable[[int], np.ndarray], config: REPSRunConfig,
                  rng: np.random.Generator,
                  progress: Callable[[int, float], None] | None = None,
-                 start: tuple[LinearRegraspPolicy, list[float]] | None = None,
-                 checkpoint: Callable[[LinearRegraspPolicy, list[float]], None] | None = None,
-                 ) -> tuple[LinearRegraspPolicy, list[float]]:
+                 start: tuple[RegraspPolicy, list[float]] | None = None,
+                 checkpoint: Callable[[RegraspPolicy, list[float]], None] | None = None,
+                 ) -> tuple[RegraspPolicy, list[float]]:
     """Learn one object's regrasp policy (seed 001 §V-B-1 procedure).
 
     A random grasp predicted to fail is followed by up to ``max_regrasps`` regrasps, each with
@@ -182,9 +326,9 @@ def learn_policy(grasp: Callable[[np.ndarray, bool], list[GraspOutcome]],
     Returns:
         The final policy and the mean reward of each batch (the learning curve).
     """
-    policy = LinearRegraspPolicy.initial(config.components, config.init_std, config.exploration,
-                                         config.bias)
-    ridge = config.min_std**2 * np.diag(policy.cov)
+    single = LinearRegraspPolicy.initial(config.components, config.init_std,
+                                         config.exploration, config.bias)
+    ridge = config.min_std**2 * np.diag(single.cov)
     N = config.samples_per_update
     curve: list[float] = []
     if start is not None:
@@ -194,9 +338,12 @@ def learn_policy(grasp: Callable[[np.ndarray, bool], list[GraspOutcome]],
         if start[0].bias != config.bias:
             raise ValueError(f"cannot resume a search with bias={start[0].bias} with "
                              f"reps.bias={config.bias}")
-        policy = LinearRegraspPolicy(start[0].mean.copy(), start[0].cov.copy(),
-                                     start[0].exploration, start[0].bias)
-        curve = list(start[1])
+        if _mode_count(start[0]) != config.modes:
+            raise ValueError(f"cannot resume a search with {_mode_count(start[0])} mode(s) "
+                             f"with reps.modes={config.modes}")
+        policy, curve = copy.deepcopy(start[0]), list(start[1])
+    else:
+        policy = initial_policy(config, rng)
     for update in range(len(curve), config.updates):
         samples: list[np.ndarray] = []
         phis: list[np.ndarray] = []

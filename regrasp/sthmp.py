@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["STHMPConfig", "descriptor_size", "extract_patches", "ksvd", "omp",
+__all__ = ["STHMPConfig", "descriptor_size", "early_cells", "extract_patches", "ksvd", "omp",
            "spatial_pyramid", "sthmp_features", "temporal_pyramid"]
 
 
@@ -182,6 +182,24 @@ def temporal_pyramid(frames: np.ndarray, levels: tuple[int, ...]) -> np.ndarray:
     T = frames.shape[1]
     return np.stack([frames[:, s].max(axis=1) for level in levels for s in _cells(T, level)],
                     axis=1)
+
+
+def early_cells(levels: tuple[int, ...], fraction: float) -> np.ndarray:
+    """Indices of the temporal-pyramid cells within the first ``fraction`` of the sequence.
+
+    Cell j of level l spans ``[j/l, (j+1)/l)``; the indices follow :func:`temporal_pyramid`'s
+    order (0.25 of levels 1, 2, 4, 8, 16: the first cell of 4, two of 8, four of 16).
+    """
+    if not 0.0 < fraction <= 1.0:
+        raise ValueError(f"fraction must be in (0, 1], got {fraction}")
+    cells, start = [], 0
+    for level in levels:
+        cells += [start + j for j in range(level) if (j + 1) / level <= fraction + 1e-9]
+        start += level
+    if not cells:
+        raise ValueError(f"no temporal cell of the levels {levels} lies within the first "
+                         f"{fraction} of the sequence")
+    return np.array(cells)
 
 
 def sthmp_features(tactile: np.ndarray, D: np.ndarray, config: STHMPConfig) -> np.ndarray:

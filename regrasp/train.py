@@ -25,7 +25,7 @@ from gps.utils.plotting import pyplot, save_figure
 from regrasp.config import RegraspConfig
 from regrasp.data import GraspDataset, collect, load_dataset
 from regrasp.model import GraspModel
-from regrasp.policy import GraspOutcome, LinearRegraspPolicy, learn_policy
+from regrasp.policy import GraspOutcome, RegraspPolicy, learn_policy, policy_from_state_dict
 from regrasp.runner import GraspRunner
 
 __all__ = ["TrainedObject", "fitted_model", "load_checkpoint", "load_trained", "plot_curve",
@@ -38,7 +38,7 @@ class TrainedObject:
 
     name: str
     model: GraspModel
-    policy: LinearRegraspPolicy
+    policy: RegraspPolicy
     curve: list[float]
     seconds: float
 
@@ -76,7 +76,7 @@ def train_object(name: str, config: RegraspConfig, data_dir: Path, grasps: int =
     if checkpoint_path is not None and checkpoint_path.is_file():
         start_state = load_checkpoint(checkpoint_path, model, grasp_rng, policy_rng)
 
-    def checkpoint(policy: LinearRegraspPolicy, curve: list[float]) -> None:
+    def checkpoint(policy: RegraspPolicy, curve: list[float]) -> None:
         if checkpoint_path is not None:
             save_checkpoint(checkpoint_path, policy, curve, model, grasp_rng, policy_rng)
 
@@ -96,7 +96,7 @@ def train_object(name: str, config: RegraspConfig, data_dir: Path, grasps: int =
     return TrainedObject(name, model, policy, curve, time.perf_counter() - start)
 
 
-def save_checkpoint(path: Path, policy: LinearRegraspPolicy, curve: list[float],
+def save_checkpoint(path: Path, policy: RegraspPolicy, curve: list[float],
                     model: GraspModel, grasp_rng: np.random.Generator,
                     policy_rng: np.random.Generator) -> None:
     """Write a REPS search's state atomically.
@@ -112,7 +112,7 @@ def save_checkpoint(path: Path, policy: LinearRegraspPolicy, curve: list[float],
 
 def load_checkpoint(path: Path, model: GraspModel, grasp_rng: np.random.Generator,
                     policy_rng: np.random.Generator,
-                    ) -> tuple[LinearRegraspPolicy, list[float]]:
+                    ) -> tuple[RegraspPolicy, list[float]]:
     """Read :func:`save_checkpoint`'s file into the generators; return the policy and curve.
 
     Raises:
@@ -126,7 +126,7 @@ def load_checkpoint(path: Path, model: GraspModel, grasp_rng: np.random.Generato
                          "start the search again, or restore the data set")
     grasp_rng.bit_generator.state = json.loads(saved["grasp_rng"])
     policy_rng.bit_generator.state = json.loads(saved["policy_rng"])
-    return LinearRegraspPolicy.from_state_dict(saved), list(saved["curve"])
+    return policy_from_state_dict(saved), list(saved["curve"])
 
 
 def fitted_model(data_dirs: Sequence[Path], config: RegraspConfig,
@@ -144,12 +144,15 @@ def fitted_model(data_dirs: Sequence[Path], config: RegraspConfig,
         content.update(np.ascontiguousarray(array).tobytes())
     key = hashlib.sha1(json.dumps([[Path(d).name for d in data_dirs], content.hexdigest(),
                                    to_dict(config.features), config.distill.components,
-                                   config.antisymmetric_share, config.seed]).encode())
+                                   config.antisymmetric_share, config.seed]
+                                  + ([config.odd_window] if config.odd_window < 1 else [])
+                                  ).encode())
     path = Path(cache_dir) / f"model-{key.hexdigest()[:12]}.pt"
     if path.is_file():
         return GraspModel.from_state_dict(torch.load(path, weights_only=True), config.features)
     model = GraspModel.fit(data, config.features, config.distill.components, seed=config.seed,
-                           antisymmetric_share=config.antisymmetric_share)
+                           antisymmetric_share=config.antisymmetric_share,
+                           odd_window=config.odd_window)
     atomic_torch_save(path, model.state_dict())
     return model
 
@@ -165,7 +168,7 @@ def save_trained(trained: TrainedObject, path: Path, config: RegraspConfig) -> N
 def load_trained(path: Path, config: RegraspConfig) -> TrainedObject:
     """Read what :func:`save_trained` wrote."""
     state: dict[str, Any] = torch.load(path, weights_only=True)
-    policy = LinearRegraspPolicy.from_state_dict(state)
+    policy = policy_from_state_dict(state)
     return TrainedObject(state["name"], GraspModel.from_state_dict(state["model"],
                                                                    config.features),
                          policy, list(state["curve"]), float(state["seconds"]))

@@ -63,6 +63,28 @@ def test_mirror_split_features_have_the_gripper_parity():
         again.phi(X)
 
 
+def test_odd_features_confined_to_the_early_window_ignore_later_touch():
+    """With ``odd_window = 0.25`` the odd axes see only the first quarter of the window:
+    changing the later frames moves the even features, never the odd ones, which keep
+    their parity and whitening."""
+    data = _synthetic(n=80, T=32)
+    model = GraspModel.fit(data, _CFG, components=10, seed=0, antisymmetric_share=0.4,
+                           odd_window=0.25)
+    odd = model.pca_signs < 0
+    _, phi = model.encode(data.tactile)
+    later = data.tactile.copy()
+    later[:, 9:] = np.roll(later[:, 9:], 1, axis=-1)  # frames 9-31 only (the quarter: 0-7)
+    _, phi_later = model.encode(later)
+    np.testing.assert_allclose(phi_later[:, odd], phi[:, odd], atol=1e-9)
+    assert np.abs(phi_later[:, ~odd] - phi[:, ~odd]).max() > 0.1
+    _, phi_mirror = model.encode(mirror_pads(data.tactile))
+    np.testing.assert_allclose(phi_mirror, model.pca_signs * phi, rtol=1e-7, atol=1e-7)
+    np.testing.assert_allclose(np.sqrt((phi[:, odd] ** 2).mean(axis=0)), 1.0, rtol=1e-3)
+    whole = GraspModel.fit(data, _CFG, components=10, seed=0, antisymmetric_share=0.4)
+    assert np.abs(whole.encode(later)[1][:, odd] - whole.encode(data.tactile)[1][:, odd]
+                  ).max() > 0.1  # without the option the later frames do reach them
+
+
 @pytest.mark.parametrize("share", [0.0, 0.4])
 def test_a_pca_larger_than_the_data_set_is_refused_by_name(share):
     data = _synthetic(n=12)

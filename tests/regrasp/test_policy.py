@@ -3,7 +3,14 @@ import pytest
 
 from envs.regrasp_world import NOMINAL_ROTATION, hand_position_error
 from regrasp.config import REPSRunConfig
-from regrasp.policy import GraspOutcome, LinearRegraspPolicy, learn_policy, regrasp_reward
+from regrasp.policy import (
+    GraspOutcome,
+    LinearRegraspPolicy,
+    MixtureRegraspPolicy,
+    learn_policy,
+    policy_from_state_dict,
+    regrasp_reward,
+)
 
 
 def test_reward_levels():
@@ -136,3 +143,53 @@ def test_an_affine_policy_acts_saves_and_resumes_as_itself(exploration):
     with pytest.raises(ValueError, match="bias"):
         learn_policy(lambda o, r: [], lambda n: np.zeros((n, 6)), cfg,
                      np.random.default_rng(0), start=(policy, [0.1]))
+
+
+def _turn_search(modes: int, seed: int) -> list[float]:
+    """The box's diagonal in miniature: grasps start near ±45° of yaw, hold within 0.3 rad of
+    a quarter turn, and the features are noise; a turn of +45° or −45° recovers every one."""
+    rng = np.random.default_rng(seed)
+
+    def grasp(offsets, regrasp):
+        y = np.mod(offsets[:, 5], np.pi / 2)
+        ok = np.minimum(y, np.pi / 2 - y) < 0.3
+        return [GraspOutcome(rng.normal(size=5), bool(o), bool(o)) for o in ok]
+
+    def random_grasps(n):
+        o = np.zeros((n, 6))
+        o[:, 5] = np.pi / 4 * rng.choice([-1, 1], n) + rng.normal(0, 0.1, n)
+        return o
+
+    cfg = REPSRunConfig(updates=8, samples_per_update=100, exploration="action", bias=True,
+                        init_std=(0.001, 0.001, 0.001, 0.001, 0.001, 0.15), modes=modes)
+    return learn_policy(grasp, random_grasps, cfg, np.random.default_rng(seed + 1))[1]
+
+
+def test_a_two_mode_policy_learns_the_turn_one_gaussian_averages_away():
+    final = {m: np.mean([np.mean(_turn_search(m, seed)[-2:]) for seed in range(4)])
+             for m in (1, 2)}
+    assert final[2] > 0.65 and final[2] > final[1] + 0.15
+
+
+def test_a_mixture_policy_acts_saves_and_resumes_as_itself():
+    policy = MixtureRegraspPolicy.initial(2, 5, (0.003,) * 6, True, np.random.default_rng(0))
+    assert not np.allclose(policy.modes[0].W, policy.modes[1].W)  # the modes start apart
+    policy.weights[:] = [0.3, 0.7]
+    for mode, turn in zip(policy.modes, (-1.0, 1.0), strict=True):
+        mode.W[5, -1] = turn  # the yaw constants, a turn either way (W is a view of mean)
+    phi = np.arange(7.0)
+    np.testing.assert_allclose(policy.act(phi), policy.modes[1].act(phi))
+    again = policy_from_state_dict(policy.state_dict())
+    assert isinstance(again, MixtureRegraspPolicy) and again.bias and again.components == 5
+    np.testing.assert_allclose(again.weights, policy.weights)
+    np.testing.assert_allclose(again.act(phi), policy.act(phi))
+    draws = np.array([again.explore(phi, np.random.default_rng(i))[0] for i in range(400)])
+    for mode, share in zip(again.modes, (0.3, 0.7), strict=True):  # one mode per draw
+        near = np.abs(draws[:, 5] - mode.act(phi)[5]) < 0.7
+        assert near.mean() == pytest.approx(share, abs=0.07)
+    with pytest.raises(ValueError, match="mode"):
+        learn_policy(lambda o, r: [], lambda n: np.zeros((n, 6)),
+                     REPSRunConfig(updates=2, exploration="action", bias=True),
+                     np.random.default_rng(0), start=(policy, [0.1]))
+    with pytest.raises(ValueError, match="reps.modes=2 needs reps.exploration='action'"):
+        REPSRunConfig(modes=2)
