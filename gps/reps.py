@@ -134,40 +134,43 @@ def reps_linear_gaussian_update(contexts: np.ndarray, actions: np.ndarray, R: np
 
 
 def reps_mixture_update(contexts: np.ndarray, actions: np.ndarray, R: np.ndarray,
-                        epsilon: float, previous: list[tuple[np.ndarray, np.ndarray]],
+                        epsilon: float, previous: list[np.ndarray], cov: np.ndarray,
                         weights: np.ndarray, ridge: np.ndarray | float = 1e-6,
                         regularization: float = 1e-6, iterations: int = 20,
                         min_effective: float | None = None,
-                        ) -> tuple[list[tuple[np.ndarray, np.ndarray]], np.ndarray, float]:
-    """One REPS update of a mixture of linear-Gaussian policies ``Σₖ pₖ N(a | Wₖ s, Σₖ)``.
+                        ) -> tuple[list[np.ndarray], np.ndarray, np.ndarray, float]:
+    """One REPS update of a mixture of linear-Gaussian policies ``Σₖ pₖ N(a | Wₖ s, Σ)``.
 
     REPS weights the samples by their returns (the same dᵢ as :func:`reps_update`), and the
     new policy is the dᵢ-weighted maximum-likelihood mixture, fitted by EM from the old one:
-    responsibilities ``rᵢₖ ∝ pₖ N(aᵢ | Wₖ sᵢ, Σₖ)``, then per mode the weighted regression of
-    :func:`reps_linear_gaussian_update` with weights ``dᵢ rᵢₖ`` and ``pₖ = Σᵢ dᵢ rᵢₖ``. A
-    single Gaussian whose samples succeed at ``+a`` and at ``−a`` moves its mean to their
-    average, which may fail; EM gives each success to the mode nearest it, so modes pull
-    apart onto the separate solutions, and a mode left without successes loses its weight.
-    The KL bound holds for the weights as in REPS; the mixture fit is their M-projection (as
-    for GMM policies in Deisenroth et al. 2013 §2.4.2), exact only in the limit of separated
-    modes.
+    responsibilities ``rᵢₖ ∝ pₖ N(aᵢ | Wₖ sᵢ, Σ)``, then per mode the weighted regression of
+    :func:`reps_linear_gaussian_update` with weights ``dᵢ rᵢₖ``, ``pₖ = Σᵢ dᵢ rᵢₖ``, and one
+    covariance Σ of every mode's weighted residuals (normaliser 1 − Σd²). A single Gaussian
+    whose samples succeed at ``+a`` and at ``−a`` moves its mean to their average, which may
+    fail; EM gives each success to the mode nearest it, so modes pull apart onto the separate
+    solutions, and a mode left without successes loses its weight. The modes share Σ (a tied
+    mixture): a mode's own covariance, fitted on its share of the ~N/e effective samples with
+    as many regressors per output as inputs, collapsed to a few tenths of a degree on the box
+    and stopped its exploring. The KL bound holds for the weights as in REPS; the mixture
+    fit is their M-projection (as for GMM policies in Deisenroth et al. 2013 §2.4.2).
 
     Args:
         contexts: Contexts sᵢ (N, k).
         actions: Actions aᵢ (N, d) taken by the old policy in them.
         R: Returns (N,).
         epsilon: KL bound ε.
-        previous: The old modes' ``(W, Σ)``, EM's start.
+        previous: The old modes' W (d, k), EM's start.
+        cov: The old Σ (d, d).
         weights: The old mode probabilities (K,).
-        ridge: Added to each Σ's diagonal, scalar or (d,).
+        ridge: Added to Σ's diagonal, scalar or (d,).
         regularization: λ of each mode's regression.
         iterations: EM iterations.
         min_effective: A mode whose weighted samples count fewer than this (effective sample
-            size ``(Σw)² / Σw²`` of its weights ``wᵢ = dᵢ rᵢₖ``) keeps its W and Σ, whose
-            fit they could not support; default k + 1.
+            size ``(Σw)² / Σw²`` of its weights ``wᵢ = dᵢ rᵢₖ``) keeps its W, which they could
+            not support; default k + 1.
 
     Returns:
-        The new modes' ``(W, Σ)``, their probabilities (K,), and η*.
+        The new modes' W, Σ, the mode probabilities (K,), and η*.
     """
     S = np.asarray(contexts, dtype=np.float64)
     A = np.asarray(actions, dtype=np.float64)
@@ -175,20 +178,25 @@ def reps_mixture_update(contexts: np.ndarray, actions: np.ndarray, R: np.ndarray
         raise ValueError(f"{len(previous)} modes but {len(weights)} weights")
     floor = S.shape[1] + 1 if min_effective is None else min_effective
     d, eta = reps_weights(R, epsilon)
-    modes, p = list(previous), np.asarray(weights, dtype=np.float64)
+    Ws, p = [np.asarray(W, dtype=np.float64) for W in previous], np.asarray(weights, float)
+    Z = max(1.0 - float(d @ d), 1e-12)
     for _ in range(iterations):
         log_r = np.stack([np.log(max(pk, 1e-300)) + _log_gaussian(A - S @ W.T, cov)
-                          for pk, (W, cov) in zip(p, modes, strict=True)], axis=1)
+                          for pk, W in zip(p, Ws, strict=True)], axis=1)
         r = np.exp(log_r - log_r.max(axis=1, keepdims=True))
         r /= r.sum(axis=1, keepdims=True)
         w = d[:, None] * r  # (N, K)
         p = w.sum(axis=0)
-        for k in range(len(modes)):
+        cov = np.zeros((A.shape[1], A.shape[1]))
+        for k in range(len(Ws)):
             if p[k] > 0 and p[k]**2 >= floor * float(w[:, k] @ w[:, k]):
-                modes[k] = _weighted_linear_gaussian(S, A, w[:, k] / p[k], ridge,
-                                                     regularization)
+                Ws[k] = _weighted_linear_gaussian(S, A, w[:, k] / p[k], 0.0,
+                                                  regularization)[0]
+            res = A - S @ Ws[k].T
+            cov += (w[:, k, None] * res).T @ res
+        cov = 0.5 * (cov + cov.T) / Z + np.diag(np.broadcast_to(ridge, (A.shape[1],)))
         p = p / p.sum()
-    return modes, p, eta
+    return Ws, cov, p, eta
 
 
 def _log_gaussian(residuals: np.ndarray, cov: np.ndarray) -> np.ndarray:

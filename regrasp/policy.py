@@ -161,15 +161,16 @@ class MixtureRegraspPolicy:
     """A mixture of action-exploring linear (or affine) regrasp policies (``reps.modes``).
 
     Each regrasp draws mode k with probability ``weights[k]``, then its adjustment
-    ``Wₖ u + ε``, ε ~ N(0, Σₖ); the update (:func:`~gps.reps.reps_mixture_update`) refits
-    the mixture to the REPS-weighted adjustments by EM. A failed
+    ``Wₖ u + ε``, ε ~ N(0, Σ) (the modes share Σ); the update
+    (:func:`~gps.reps.reps_mixture_update`) refits the mixture to the REPS-weighted
+    adjustments by EM. A failed
     box grasp near its diagonal is recovered by a 45° turn either way; one Gaussian rewarded
     on both sides averages the turns to none (``docs/regrasp.md``, round 5), two modes can
     each keep one. The mean policy (:meth:`act`, what is distilled) is the most probable
     mode's map: the mixture's mean would be that average again.
 
     Attributes:
-        modes: The modes, each ``exploration="action"``, all with the same inputs.
+        modes: The modes, each ``exploration="action"``, all with the same inputs and Σ.
         weights: Mode probabilities (K,), summing to 1.
     """
 
@@ -177,10 +178,11 @@ class MixtureRegraspPolicy:
     weights: np.ndarray
 
     def __post_init__(self) -> None:
-        if any(m.exploration != "action" or m.bias != self.modes[0].bias
-               or m.W.shape != self.modes[0].W.shape for m in self.modes):
+        first = self.modes[0]
+        if any(m.exploration != "action" or m.bias != first.bias or m.W.shape != first.W.shape
+               or not np.array_equal(m.cov, first.cov) for m in self.modes):
             raise ValueError("a mixture's modes must all explore in the action and share "
-                             "their inputs")
+                             "their inputs and covariance")
         if len(self.weights) != len(self.modes):
             raise ValueError(f"{len(self.modes)} modes but {len(self.weights)} weights")
 
@@ -250,11 +252,11 @@ class MixtureRegraspPolicy:
     def updated(self, samples: np.ndarray, phis: np.ndarray, rewards: np.ndarray,
                 epsilon: float, ridge: np.ndarray) -> MixtureRegraspPolicy:
         """The REPS update from ``explore``'s actions (N, 6), features (N, n), rewards (N,)."""
-        fitted, weights, _ = reps_mixture_update(
-            self.inputs(phis), samples, rewards, epsilon, [(m.W, m.cov) for m in self.modes],
-            self.weights, ridge)
-        return MixtureRegraspPolicy([LinearRegraspPolicy(W.ravel(), cov, "action", self.bias)
-                                     for W, cov in fitted], weights)
+        Ws, cov, weights, _ = reps_mixture_update(
+            self.inputs(phis), samples, rewards, epsilon, [m.W for m in self.modes],
+            self.modes[0].cov, self.weights, ridge)
+        return MixtureRegraspPolicy([LinearRegraspPolicy(W.ravel(), cov.copy(), "action",
+                                                         self.bias) for W in Ws], weights)
 
     def state_dict(self) -> dict[str, Any]:
         """Plain tensors and a string (``torch.load(weights_only=True)`` safe)."""

@@ -104,17 +104,18 @@ def test_a_one_mode_mixture_update_is_the_linear_gaussian_update():
     rng = np.random.default_rng(6)
     S, A, R = rng.normal(size=(80, 3)), rng.normal(size=(80, 2)), rng.normal(size=80)
     W, cov, eta = reps_linear_gaussian_update(S, A, R, 0.8, ridge=1e-4)
-    modes, p, eta_mix = reps_mixture_update(S, A, R, 0.8, [(np.zeros((2, 3)), np.eye(2))],
-                                            np.ones(1), ridge=1e-4)
-    np.testing.assert_allclose(modes[0][0], W, atol=1e-12)
-    np.testing.assert_allclose(modes[0][1], cov, atol=1e-12)
+    modes, cov_mix, p, eta_mix = reps_mixture_update(S, A, R, 0.8, [np.zeros((2, 3))],
+                                                     np.eye(2), np.ones(1), ridge=1e-4)
+    np.testing.assert_allclose(modes[0], W, atol=1e-12)
+    np.testing.assert_allclose(cov_mix, cov, atol=1e-12)
     assert p == pytest.approx([1.0]) and eta_mix == eta
 
 
 def test_mixture_modes_split_onto_two_solutions_a_gaussian_averages():
     """Returns peak at a = +1 and at a = −1 (no context): one Gaussian's REPS mean lands
-    between them, where the return is low; two modes that start near 0 on either side
-    each move to one peak, and the mixture's return beats the single Gaussian's."""
+    between them, where the return is low; two modes that start about one std apart (as
+    drawn initial modes do) each move to one peak, and the mixture's return beats the single
+    Gaussian's."""
     rng = np.random.default_rng(7)
 
     def ret(a):
@@ -122,20 +123,18 @@ def test_mixture_modes_split_onto_two_solutions_a_gaussian_averages():
 
     S = np.ones((400, 1))
     single = (np.zeros((1, 1)), np.eye(1))
-    modes, p = [(np.full((1, 1), -0.1), np.eye(1)), (np.full((1, 1), 0.1), np.eye(1))], \
-        np.full(2, 0.5)
+    modes, cov, p = [np.full((1, 1), -0.5), np.full((1, 1), 0.4)], np.eye(1), np.full(2, 0.5)
     for _ in range(8):
         A = single[0][0] + rng.multivariate_normal(np.zeros(1), single[1], 400)
-        W, cov, _ = reps_linear_gaussian_update(S, A, ret(A), 1.0, ridge=1e-6)
-        single = (W, cov)
+        single = reps_linear_gaussian_update(S, A, ret(A), 1.0, ridge=1e-6)[:2]
         k = rng.choice(2, 400, p=p)
-        A = np.array([rng.normal(modes[j][0][0, 0], np.sqrt(modes[j][1][0, 0])) for j in k])
-        modes, p, _ = reps_mixture_update(S, A[:, None], ret(A[:, None]), 1.0, modes, p,
-                                          ridge=1e-6)
-    means = sorted(m[0][0, 0] for m in modes)
+        A = np.array([rng.normal(modes[j][0, 0], np.sqrt(cov[0, 0])) for j in k])
+        modes, cov, p, _ = reps_mixture_update(S, A[:, None], ret(A[:, None]), 1.0, modes,
+                                               cov, p, ridge=1e-6)
+    means = sorted(m[0, 0] for m in modes)
     np.testing.assert_allclose(means, [-1.0, 1.0], atol=0.1)
     assert abs(single[0][0, 0]) < 0.5  # the single Gaussian did not commit to either peak
     draws = rng.normal(single[0][0, 0], np.sqrt(single[1][0, 0]), (2000, 1))
-    mixture = np.concatenate([rng.normal(m[0][0, 0], np.sqrt(m[1][0, 0]), (1000, 1))
+    mixture = np.concatenate([rng.normal(m[0, 0], np.sqrt(cov[0, 0]), (1000, 1))
                               for m in modes])
     assert ret(mixture).mean() > ret(draws).mean() + 0.3
