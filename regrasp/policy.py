@@ -163,11 +163,11 @@ class MixtureRegraspPolicy:
     Each regrasp draws mode k with probability ``weights[k]``, then its adjustment
     ``Wₖ u + ε``, ε ~ N(0, Σ) (the modes share Σ); the update
     (:func:`~gps.reps.reps_mixture_update`) refits the mixture to the REPS-weighted
-    adjustments by EM. A failed
-    box grasp near its diagonal is recovered by a 45° turn either way; one Gaussian rewarded
-    on both sides averages the turns to none (``docs/regrasp.md``, round 5), two modes can
-    each keep one. The mean policy (:meth:`act`, what is distilled) is the most probable
-    mode's map: the mixture's mean would be that average again.
+    adjustments by EM. A failed box grasp near its diagonal is recovered by a 45° turn either
+    way; one Gaussian rewarded on both sides averages the turns to none (``docs/regrasp.md``,
+    round 5), a mode can keep one (round 6: the box's modes learned −46°, though that did not
+    recover more grasps). The mean policy (:meth:`act`, what is distilled) is the most
+    probable mode's map: the mixture's mean would be that average again.
 
     Attributes:
         modes: The modes, each ``exploration="action"``, all with the same inputs and Σ.
@@ -194,8 +194,7 @@ class MixtureRegraspPolicy:
         Σ₀ is :meth:`LinearRegraspPolicy.initial`'s. Identical modes would see alike samples
         and stay alike. An affine mode's constant starts at an adjustment drawn from N(0, Σ₀),
         as k-means starts its centres at data points, and its feature weights at 0; a linear
-        mode's weights are drawn with std
-        ``init_std[k]`` each (output k).
+        mode's weights are drawn with std ``init_std[k]`` each (output k).
         """
         base = LinearRegraspPolicy.initial(components, init_std, "action", bias)
         m = base.W.shape[1]
