@@ -20,4 +20,10 @@ reps:
   # true: affine policy W [phi; 1] (36 weights), measured in docs/regrasp.md round 5 (box +7
   # points after one regrasp, cylinder -4); false is the seed's linear 30-weight map.
   bias: false
+  # K > 1: a mixture of K maps refitted by EM (needs exploration: action). With bias: true it
+  # learned the box's -46 deg turn but held 59-63 % after one regrasp (docs/regrasp.md round 6).
+  modes: 1
+# < 1: the mirror-odd inputs read only that first share of the sensing window; 0.25 gave the
+# cylinder 78.3 % after one regrasp against 80.0 % (round 6).
+odd_window: 1.0
 seed: 0

@@ -9,6 +9,7 @@ from test_predictor import _synthetic
 
 from envs.regrasp_world import EpisodeConfig
 from envs.tactile import mirror_pads
+from regrasp.config import RegraspConfig
 from regrasp.evaluate import markdown_table, read_rows, write_row
 from regrasp.model import GraspModel, mirror_split_signs
 from regrasp.policy import LinearRegraspPolicy
@@ -83,6 +84,8 @@ def test_odd_features_confined_to_the_early_window_ignore_later_touch():
     whole = GraspModel.fit(data, _CFG, components=10, seed=0, antisymmetric_share=0.4)
     assert np.abs(whole.encode(later)[1][:, odd] - whole.encode(data.tactile)[1][:, odd]
                   ).max() > 0.1  # without the option the later frames do reach them
+    with pytest.raises(ValueError, match="odd_window must be in"):
+        RegraspConfig(odd_window=0.0)
 
 
 @pytest.mark.parametrize("share", [0.0, 0.4])
