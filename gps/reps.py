@@ -190,8 +190,7 @@ def reps_mixture_update(contexts: np.ndarray, actions: np.ndarray, R: np.ndarray
         cov = np.zeros((A.shape[1], A.shape[1]))
         for k in range(len(Ws)):
             if p[k] > 0 and p[k]**2 >= floor * float(w[:, k] @ w[:, k]):
-                Ws[k] = _weighted_linear_gaussian(S, A, w[:, k] / p[k], 0.0,
-                                                  regularization)[0]
+                Ws[k] = _weighted_regression(S, A, w[:, k] / p[k], regularization)
             res = A - S @ Ws[k].T
             cov += (w[:, k, None] * res).T @ res
         cov = 0.5 * (cov + cov.T) / Z + np.diag(np.broadcast_to(ridge, (A.shape[1],)))
@@ -207,14 +206,20 @@ def _log_gaussian(residuals: np.ndarray, cov: np.ndarray) -> np.ndarray:
         - 0.5 * residuals.shape[1] * np.log(2 * np.pi)
 
 
+def _weighted_regression(S: np.ndarray, A: np.ndarray, d: np.ndarray,
+                         regularization: float) -> np.ndarray:
+    """W (d, k) of the weighted least-squares fit ``A ≈ S Wᵀ``, ``(Sᵀ D S + λI)⁻¹ Sᵀ D A``."""
+    Sd = S * d[:, None]
+    return np.linalg.solve(S.T @ Sd + regularization * np.eye(S.shape[1]), Sd.T @ A).T
+
+
 def _weighted_linear_gaussian(contexts: np.ndarray, actions: np.ndarray, d: np.ndarray,
                               ridge: np.ndarray | float, regularization: float,
                               ) -> tuple[np.ndarray, np.ndarray]:
     """Weighted ML fit (W, Σ) of ``a ~ N(W s, Σ)`` with weights d summing to 1."""
     S = np.asarray(contexts, dtype=np.float64)
     A = np.asarray(actions, dtype=np.float64)
-    Sd = S * d[:, None]
-    W = np.linalg.solve(S.T @ Sd + regularization * np.eye(S.shape[1]), Sd.T @ A).T
+    W = _weighted_regression(S, A, d, regularization)
     res = A - S @ W.T
     Z = 1.0 - float(d @ d)
     cov = (d[:, None] * res).T @ res / max(Z, 1e-12)

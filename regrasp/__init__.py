@@ -11,7 +11,6 @@ from regrasp.sthmp import STHMPConfig, descriptor_size, ksvd, omp, sthmp_feature
 
 __all__ = ["DistillConfig", "FeatureExtractor", "GraspDataset", "GraspModel", "GraspRunner",
            "LinearRegraspPolicy", "MixtureRegraspPolicy", "ObjectSettings", "REPSRunConfig",
-           "RegraspConfig",
-           "STHMPConfig", "TanhNet", "collect", "cross_validate", "descriptor_size", "fit_adam",
-           "fit_lm", "ksvd", "learn_policy", "load_dataset", "modality_features", "omp",
-           "sthmp_features"]
+           "RegraspConfig", "STHMPConfig", "TanhNet", "collect", "cross_validate",
+           "descriptor_size", "fit_adam", "fit_lm", "ksvd", "learn_policy", "load_dataset",
+           "modality_features", "omp", "sthmp_features"]

@@ -145,6 +145,7 @@ def fitted_model(data_dirs: Sequence[Path], config: RegraspConfig,
     key = hashlib.sha1(json.dumps([[Path(d).name for d in data_dirs], content.hexdigest(),
                                    to_dict(config.features), config.distill.components,
                                    config.antisymmetric_share, config.seed]
+                                  # only when set: models cached before it keep their keys
                                   + ([config.odd_window] if config.odd_window < 1 else [])
                                   ).encode())
     path = Path(cache_dir) / f"model-{key.hexdigest()[:12]}.pt"
