@@ -2,9 +2,10 @@
 
 The general grasp model (dictionary, SVM, 20-component PCA) is fitted on the union of the
 training objects' data sets, so one feature space serves every object, the novel one
-included. The transfer set (seed 000 §3.3) takes each training object's failed grasps: the
-input is their general 20-D PCA features, the target the object's linear policy's correction
-(its mean weights on its own 5 PCA features).
+included. The transfer set (seed 000 §3.3) takes each training object's failed grasps (of its
+training data set, or of the larger collection ``distill.transfer_data`` names): the input is
+their general 20-D PCA features, the target the object's linear policy's correction (its mean
+weights on its own 5 PCA features).
 """
 
 from __future__ import annotations
@@ -61,7 +62,8 @@ def distill(trained: dict[str, TrainedObject], data_root: Path, config: RegraspC
         The combined policy with the network of ``config.distill.fitter``.
     """
     cfg = config.distill
-    datasets = {name: load_dataset(Path(data_root) / name) for name in trained}
+    datasets = {name: load_dataset(Path(data_root) / cfg.transfer_data.get(name, name))
+                for name in trained}
     general = fitted_model([Path(data_root) / n for n in trained], config, Path(data_root))
     X, Y = transfer_set(trained, datasets, general)
     split = split_transfer_set(X, Y, cfg, seed=config.seed)

@@ -105,6 +105,17 @@ class DistillConfig:
     """The fitter whose network becomes the combined policy: ``adam`` or ``lm``."""
     training_objects: tuple[str, ...] = ("cylinder", "box", "ball")
     """Objects whose policies are distilled (the novel object stays unseen)."""
+    transfer_data: dict[str, str] = field(default_factory=dict)
+    """Per training object, the data set folder (under the data root) whose failed grasps
+    make its part of the transfer set; an object not named here uses its training data set.
+    The teachers can be queried on any grasp, so a larger collection of the same object
+    gives a larger transfer set at no training cost (seed 000 §3.3 had 3351 examples)."""
+
+    def __post_init__(self) -> None:
+        unknown = sorted(set(self.transfer_data) - set(self.training_objects))
+        if unknown:
+            raise ValueError(f"distill.transfer_data names {unknown}, which are not in "
+                             f"distill.training_objects {list(self.training_objects)}")
 
 
 @dataclass(frozen=True)

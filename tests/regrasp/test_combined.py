@@ -1,0 +1,48 @@
+"""The combined policy's transfer set: which grasps it is built from (seed 000 §3.3)."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+from test_predictor import _synthetic
+
+from regrasp.combined import distill
+from regrasp.config import DistillConfig, RegraspConfig
+from regrasp.data import GraspDataset
+from regrasp.model import GraspModel
+from regrasp.policy import LinearRegraspPolicy
+from regrasp.sthmp import STHMPConfig
+from regrasp.train import TrainedObject
+
+_CFG = STHMPConfig(atoms=20, ksvd_iterations=3, training_patches=2000)
+
+
+def _write(folder, data: GraspDataset) -> None:
+    folder.mkdir()
+    np.savez(folder / "chunk-00000.npz", **data._asdict())
+
+
+def test_transfer_data_takes_the_failed_grasps_of_the_named_collection(tmp_path):
+    small, big = _synthetic(n=60, seed=0), _synthetic(n=150, seed=1)
+    _write(tmp_path / "cylinder", small)
+    _write(tmp_path / "cylinder-more", big)
+    rng = np.random.default_rng(0)
+    teacher = LinearRegraspPolicy(rng.normal(0, 0.01, 30), np.eye(6) * 1e-6, "action")
+    model = GraspModel.fit(small, _CFG, components=20)
+    trained = {"cylinder": TrainedObject("cylinder", model, teacher, [], 0.0)}
+    fast = DistillConfig(hidden=2, iterations=200, patience=100, lm_max_nfev=5,
+                         training_objects=("cylinder",))
+    config = RegraspConfig(features=_CFG, antisymmetric_share=0.0, distill=fast)
+    own = distill(trained, tmp_path, config)
+    assert own.report["examples"] == (~small.success).sum()
+    more = distill(trained, tmp_path, dataclasses.replace(config, distill=dataclasses.replace(
+        fast, transfer_data={"cylinder": "cylinder-more"})))
+    assert more.report["examples"] == (~big.success).sum() != (~small.success).sum()
+    # the general model is still the training data set's: the same features either way
+    X = own.model.descriptors(big.tactile[:5])
+    np.testing.assert_array_equal(more.model.phi(X), own.model.phi(X))
+
+
+def test_transfer_data_for_an_object_not_distilled_is_refused_by_name():
+    with pytest.raises(ValueError, match=r"distill.transfer_data names \['novel'\]"):
+        DistillConfig(transfer_data={"novel": "novel-big"})
