@@ -11,7 +11,7 @@ weights on its own 5 PCA features).
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -25,31 +25,69 @@ from regrasp.distill import TanhNet, fit_adam, fit_lm, fit_standardized, split_t
 from regrasp.model import GraspModel
 from regrasp.train import TrainedObject, fitted_model
 
-__all__ = ["CombinedPolicy", "distill", "load_combined", "save_combined", "transfer_set"]
+__all__ = ["GENERAL", "CombinedPolicy", "distill", "load_combined", "network_inputs",
+           "save_combined", "teacher_key", "transfer_set"]
+
+
+GENERAL = "general"
+"""Name of the general grasp model's features."""
+
+
+def teacher_key(name: str) -> str:
+    """Name of teacher ``name``'s own features among a grasp's per-model features."""
+    return f"teacher:{name}"
 
 
 @dataclass
 class CombinedPolicy:
-    """The general grasp model and the network (20 PCA features → 6-D correction)."""
+    """The general grasp model and the network (20 PCA features → 6-D correction).
+
+    With ``teachers`` (``distill.teacher_inputs``) the network also reads, after the 20
+    general features, the first ``teacher_components`` policy inputs of each teacher's own
+    grasp model: feature extractors that apply to any grasp, the novel object's too.
+    """
 
     model: GraspModel
     net: TanhNet
     report: dict[str, float]
     """Fit figures: per fitter its test MSE, steps and seconds; the transfer set size."""
+    teachers: dict[str, GraspModel] = field(default_factory=dict)
+    """Grasp models of the teachers whose inputs the network reads; empty: the seed's net."""
+    teacher_components: int = 0
+    """Inputs read from each teacher's model."""
 
-    def correction(self, phi: np.ndarray) -> np.ndarray:
-        """Corrections (N, 6) for general PCA features (N, 20)."""
-        return self.net(phi)
+    def models(self) -> dict[str, GraspModel]:
+        """Every grasp model the network reads, under the names :meth:`correction` expects."""
+        return {GENERAL: self.model, **{teacher_key(n): m for n, m in self.teachers.items()}}
+
+    def correction(self, phi: dict[str, np.ndarray]) -> np.ndarray:
+        """Corrections (N, 6) for each model's PCA features (N, C), keyed as :meth:`models`."""
+        return self.net(network_inputs(phi, list(self.teachers), self.teacher_components))
+
+
+def network_inputs(phi: dict[str, np.ndarray], teachers: list[str], components: int
+                   ) -> np.ndarray:
+    """The general features, then each teacher's first ``components`` ones: (N, 20 + t·k)."""
+    return np.hstack([phi[GENERAL]] + [phi[teacher_key(n)][:, :components] for n in teachers])
 
 
 def transfer_set(trained: dict[str, TrainedObject], datasets: dict[str, GraspDataset],
-                 general: GraspModel) -> tuple[np.ndarray, np.ndarray]:
-    """Inputs (n, 20) and target corrections (n, 6) from every object's failed grasps."""
+                 general: GraspModel, teacher_components: int = 0
+                 ) -> tuple[np.ndarray, np.ndarray]:
+    """Inputs (n, 20 + t·k) and target corrections (n, 6) from every object's failed grasps.
+
+    The target is the grasp's own object's policy on its own features; with
+    ``teacher_components`` k > 0 the inputs also hold every teacher's first k features.
+    """
+    teachers = list(trained) if teacher_components else []
     X, Y = [], []
     for name, obj in trained.items():
         tactile = datasets[name].tactile[~datasets[name].success]
-        own = obj.model.encode(tactile)[1]
-        X.append(general.encode(tactile)[1])
+        phi = {GENERAL: general.encode(tactile)[1]}
+        for t in teachers:
+            phi[teacher_key(t)] = trained[t].model.encode(tactile)[1]
+        own = phi[teacher_key(name)] if teachers else obj.model.encode(tactile)[1]
+        X.append(network_inputs(phi, teachers, teacher_components))
         Y.append(obj.correction(own))
     return np.concatenate(X), np.concatenate(Y)
 
@@ -65,7 +103,8 @@ def distill(trained: dict[str, TrainedObject], data_root: Path, config: RegraspC
     datasets = {name: load_dataset(Path(data_root) / cfg.transfer_data.get(name, name))
                 for name in trained}
     general = fitted_model([Path(data_root) / n for n in trained], config, Path(data_root))
-    X, Y = transfer_set(trained, datasets, general)
+    k = config.reps.components if cfg.teacher_inputs else 0
+    X, Y = transfer_set(trained, datasets, general, k)
     split = split_transfer_set(X, Y, cfg, seed=config.seed)
     report: dict[str, float] = {"examples": float(len(X)), "test": float(len(split.X_test)),
                                 "target_ms": float(np.mean(split.Y_test**2))}
@@ -84,17 +123,23 @@ def distill(trained: dict[str, TrainedObject], data_root: Path, config: RegraspC
                                                   / split.Y_test.var(axis=0)))
         report[f"{name}_train_mse"] = float(np.mean((nets[name](split.X_train)
                                                      - split.Y_train)**2))
-    return CombinedPolicy(general, nets[cfg.fitter], report)
+    teachers = {n: obj.model for n, obj in trained.items()} if k else {}
+    return CombinedPolicy(general, nets[cfg.fitter], report, teachers, k)
 
 
 def save_combined(policy: CombinedPolicy, path: Path) -> None:
     """Write atomically (plain tensors, ``weights_only`` loadable)."""
     atomic_torch_save(path, {"model": policy.model.state_dict(), "net": policy.net.state_dict(),
-                             "report": dict(policy.report)})
+                             "report": dict(policy.report),
+                             "teachers": {n: m.state_dict() for n, m in policy.teachers.items()},
+                             "teacher_components": policy.teacher_components})
 
 
 def load_combined(path: Path, config: RegraspConfig) -> CombinedPolicy:
-    """Read what :func:`save_combined` wrote."""
+    """Read what :func:`save_combined` wrote (files from before teacher inputs: none)."""
     state: dict[str, Any] = torch.load(path, weights_only=True)
+    teachers = {n: GraspModel.from_state_dict(m, config.features)
+                for n, m in state.get("teachers", {}).items()}
     return CombinedPolicy(GraspModel.from_state_dict(state["model"], config.features),
-                          TanhNet.from_state_dict(state["net"]), dict(state["report"]))
+                          TanhNet.from_state_dict(state["net"]), dict(state["report"]),
+                          teachers, int(state.get("teacher_components", 0)))

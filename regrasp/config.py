@@ -105,6 +105,10 @@ class DistillConfig:
     """The fitter whose network becomes the combined policy: ``adam`` or ``lm``."""
     training_objects: tuple[str, ...] = ("cylinder", "box", "ball")
     """Objects whose policies are distilled (the novel object stays unseen)."""
+    teacher_inputs: bool = False
+    """The network also reads each teacher's own ``reps.components`` policy inputs (its grasp
+    model applies to any grasp): 20 + 3 × 5 inputs, 846 weights. False: the 20 general
+    features alone, the seed's 546 weights."""
     transfer_data: dict[str, str] = field(default_factory=dict)
     """Per training object, the data set folder (under the data root) whose failed grasps
     make its part of the transfer set; an object not named here uses its training data set.

@@ -17,7 +17,7 @@ import numpy as np
 
 from envs.regrasp_world import compose_adjustment
 from gps.utils.io import atomic_write_text
-from regrasp.combined import CombinedPolicy
+from regrasp.combined import GENERAL, CombinedPolicy
 from regrasp.config import RegraspConfig
 from regrasp.runner import GraspRunner
 from regrasp.train import TrainedObject
@@ -43,23 +43,23 @@ def evaluate_object(name: str, config: RegraspConfig, trained: TrainedObject | N
         seed: Seed of the random grasps and of the policy samples.
     """
     episode = config.episode_for(name)
-    models = {"general": combined.model}
+    models = combined.models()
     if trained is not None:
         models["own"] = trained.model
     rng = np.random.default_rng([seed, 3])
     offsets = rng.normal(0.0, episode.noise_std, (grasps, 6))
     row: dict[str, float] = {"grasps": grasps}
-    with GraspRunner(episode, models, "general", workers) as runner:
+    with GraspRunner(episode, models, GENERAL, workers) as runner:
         first = runner.run(offsets, "always")
         held0 = np.array([r.held for r in first])
-        judge = "own" if trained is not None else "general"
+        judge = "own" if trained is not None else GENERAL
         verdict = np.array([r.stable[judge] for r in first])
         row["after_0"] = held0.mean()
         row["predictor_accuracy"] = float(np.mean(verdict == held0))
-        failed = [i for i, r in enumerate(first) if not r.stable["general"]]
+        failed = [i for i, r in enumerate(first) if not r.stable[GENERAL]]
         held = held0.copy()
         if failed:
-            phi = np.array([first[i].phi["general"] for i in failed])
+            phi = {m: np.array([first[i].phi[m] for i in failed]) for m in combined.models()}
             moved = compose_adjustment(offsets[failed], combined.correction(phi))
             held[failed] = [r.held for r in runner.run(moved, "always")]
         row["combined_1"] = held.mean()

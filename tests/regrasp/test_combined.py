@@ -6,7 +6,14 @@ import numpy as np
 import pytest
 from test_predictor import _synthetic
 
-from regrasp.combined import distill
+from regrasp.combined import (
+    GENERAL,
+    distill,
+    load_combined,
+    save_combined,
+    teacher_key,
+    transfer_set,
+)
 from regrasp.config import DistillConfig, RegraspConfig
 from regrasp.data import GraspDataset
 from regrasp.model import GraspModel
@@ -46,3 +53,32 @@ def test_transfer_data_takes_the_failed_grasps_of_the_named_collection(tmp_path)
 def test_transfer_data_for_an_object_not_distilled_is_refused_by_name():
     with pytest.raises(ValueError, match=r"distill.transfer_data names \['novel'\]"):
         DistillConfig(transfer_data={"novel": "novel-big"})
+
+
+def test_teacher_inputs_are_each_teachers_own_features_and_survive_a_round_trip(tmp_path):
+    data = {"cylinder": _synthetic(n=60, seed=0), "box": _synthetic(n=60, seed=2)}
+    rng = np.random.default_rng(0)
+    trained = {}
+    for name, d in data.items():
+        _write(tmp_path / name, d)
+        teacher = LinearRegraspPolicy(rng.normal(0, 0.01, 30), np.eye(6) * 1e-6, "action")
+        trained[name] = TrainedObject(name, GraspModel.fit(d, _CFG, components=20, seed=1 + len(
+            trained)), teacher, [], 0.0)
+    fast = DistillConfig(hidden=2, iterations=200, patience=100, lm_max_nfev=5,
+                         training_objects=("cylinder", "box"), teacher_inputs=True)
+    config = RegraspConfig(features=_CFG, antisymmetric_share=0.0, distill=fast)
+    combined = distill(trained, tmp_path, config)
+    assert list(combined.models()) == [GENERAL, teacher_key("cylinder"), teacher_key("box")]
+    X, Y = transfer_set(trained, data, combined.model, teacher_components=5)
+    assert X.shape[1] == combined.net.W1.shape[1] == 20 + 2 * 5
+    failed_box = data["box"].tactile[~data["box"].success]
+    box_rows = slice(int((~data["cylinder"].success).sum()), None)
+    own = trained["box"].model.encode(failed_box)[1]
+    np.testing.assert_array_equal(X[box_rows, 25:30], own[:, :5])  # the box teacher's inputs
+    np.testing.assert_array_equal(X[box_rows, 20:25],
+                                  trained["cylinder"].model.encode(failed_box)[1][:, :5])
+    np.testing.assert_allclose(Y[box_rows], trained["box"].correction(own))
+    save_combined(combined, tmp_path / "combined.pt")
+    again = load_combined(tmp_path / "combined.pt", config)
+    phi = {k: m.encode(failed_box)[1] for k, m in again.models().items()}
+    np.testing.assert_allclose(again.correction(phi), combined.net(X[box_rows]), atol=1e-12)
