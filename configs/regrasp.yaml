@@ -26,4 +26,7 @@ reps:
 # < 1: the mirror-odd inputs read only that first share of the sensing window; 0.25 gave the
 # cylinder 78.3 % after one regrasp against 80.0 % (round 6).
 odd_window: 1.0
+# distill.transfer_data {OBJECT: FOLDER} (more transfer grasps) and distill.teacher_inputs: true
+# (the net also reads each teacher's 5 inputs) raise the fit's test R2 0.57 -> 0.67 and leave
+# the combined policy within noise (docs/regrasp.md round 7): both left at their defaults.
 seed: 0
