@@ -78,6 +78,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     e.add_argument("--grasps", type=int, default=100, help="random grasps per object")
     e.add_argument("--workers", type=int, default=1, help="simulator processes")
     e.add_argument("--policies", type=Path, default=_POLICIES)
+    e.add_argument("--combined-only", action="store_true",
+                   help="only the combined column (to compare distillations on the same "
+                        "grasps; predictor acc. is then the general predictor's)")
     e.add_argument("--out", type=Path, default=Path("runs/regrasp/eval"),
                    help="one CSV per object; the table covers every CSV there")
     cu = sub.add_parser("curves", help="learning curves of policy folders side by side")
@@ -127,7 +130,8 @@ def run(args: argparse.Namespace) -> int:
         combined = load_combined(args.policies / "combined.pt", config)
         for name in args.objects:
             path = args.policies / f"{name}.pt"
-            own = load_trained(path, config) if path.is_file() else None
+            own = (load_trained(path, config)
+                   if path.is_file() and not args.combined_only else None)
             row = evaluate_object(name, config, own, combined, args.grasps, args.workers)
             write_row(row, name, args.out)
         table = markdown_table(read_rows(args.out))
