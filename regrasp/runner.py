@@ -39,21 +39,27 @@ _STATE: dict[str, object] = {}
 
 
 def _init(config: EpisodeConfig, models: dict[str, GraspModel], decider: str) -> None:
-    _STATE.update(world=RegraspWorld(config), models=models, decider=decider)
+    same: dict[str, list[str]] = {}  # one model under several names is encoded once
+    for name, model in models.items():
+        same.setdefault(model.fingerprint(), []).append(name)
+    _STATE.update(world=RegraspWorld(config), models=models, decider=decider,
+                  names=list(same.values()))
 
 
 def _grasp(job: tuple[np.ndarray, ShakeMode]) -> GraspResult:
     offset, mode = job
     world = _STATE["world"]
-    models = _STATE["models"]
+    models, groups = _STATE["models"], _STATE["names"]
     assert isinstance(world, RegraspWorld) and isinstance(models, dict)
+    assert isinstance(groups, list)
     seen: dict[str, tuple[np.ndarray, bool]] = {}
     shake = [False]
 
     def decide(window: GraspRecord) -> bool:
-        for name, model in models.items():
+        for names in groups:
+            model = models[names[0]]
             X, phi = model.encode(window.tactile[None])
-            seen[name] = (phi[0], bool(model.predict(X)[0]))
+            seen.update(dict.fromkeys(names, (phi[0], bool(model.predict(X)[0]))))
         stable = seen[str(_STATE["decider"])][1]
         shake[0] = window.lifted and (mode == "always" or (mode == "if_stable" and stable))
         return shake[0]
