@@ -120,6 +120,15 @@ class EpisodeConfig:
     """Pre-grasp height above the grasp, metres."""
     descent_s: float = 0.25
     """Duration of the descent from the pre-grasp pose."""
+    approach_clearance: float | None = None
+    """If set, the arm starts where no finger link is within this distance of the object
+    (metres): above the pre-grasp pose, raised in 5 mm steps until clear, and it moves down to
+    the pre-grasp pose at ``approach_speed`` before the timed descent, so a finger that would
+    have started inside the object lands on it instead. ``None``: the arm is teleported to the
+    pre-grasp pose, where with the seed's noise a finger starts inside the cylinder or the box
+    in 35-40 % of grasps and the solver ejects the object before the window (rounds 1-7)."""
+    approach_speed: float = 0.16
+    """Mean speed of that approach above the pre-grasp pose, m/s (the timed descent's)."""
     close_s: float = 0.5
     """Gripper closing and settling time before the lift."""
     lift_height: float = 0.12
@@ -150,6 +159,10 @@ class EpisodeConfig:
                              f"{sorted(REGRASP_OBJECTS)}")
         if self.mass <= 0 or self.grip_force <= 0 or self.friction < 0:
             raise ValueError("EpisodeConfig.mass and grip_force must be > 0, friction >= 0")
+        if self.approach_clearance is not None and (self.approach_clearance < 0
+                                                    or self.approach_speed <= 0):
+            raise ValueError("EpisodeConfig.approach_clearance must be >= 0 and approach_speed "
+                             f"> 0, got {self.approach_clearance} and {self.approach_speed}")
         if self.close_s + self.descent_s < self.window_s - 1e-9:
             raise ValueError("descent_s + close_s must cover the pre-lift window_s")
 
@@ -311,8 +324,11 @@ class RegraspWorld:
         q_pre = self._ik(pos + [0, 0, cfg.approach_height], rot, self._q_rest)
         q_grasp = self._ik(pos, rot, q_pre)
         q_lift = self._ik(pos + [0, 0, cfg.lift_height], rot, q_grasp)
-        robot.reset_joints(q_pre)
         dt = 1.0 / cfg.physics_hz
+        q_start, rise = self._clear_start(pos, rot, q_pre)
+        robot.reset_joints(q_start)
+        if rise > 0:
+            self._move(q_start, q_pre, max(1, round(rise / cfg.approach_speed / dt)), self._step)
         n_descent = round(cfg.descent_s / dt)
         n_close = round(cfg.close_s / dt)
         n_lift = round(cfg.lift_s / dt)
@@ -346,6 +362,29 @@ class RegraspWorld:
             return window
         self._shake(pos + [0, 0, cfg.lift_height], rot, q_lift)
         return window._replace(success=self.held())
+
+    def _clear_start(self, pos: np.ndarray, rot: np.ndarray,
+                     q_pre: np.ndarray) -> tuple[np.ndarray, float]:
+        """The arm's start pose and its height above the pre-grasp pose (metres).
+
+        The pre-grasp pose itself without ``approach_clearance`` or where it is clear; else the
+        lowest pose above it, in 5 mm steps (up to 30 cm), with every finger link at least
+        ``approach_clearance`` from the object.
+        """
+        cfg, robot = self.config, self.robot
+        if cfg.approach_clearance is None:
+            return q_pre, 0.0
+        q = q_pre
+        for k in range(61):
+            rise = 0.005 * k
+            if k:
+                q = self._ik(pos + [0, 0, cfg.approach_height + rise], rot, q)
+            robot.reset_joints(q)
+            if not any(p.getClosestPoints(robot.body, self.object_id, cfg.approach_clearance,
+                                          linkIndexA=link, physicsClientId=self.client)
+                       for link in robot.finger_links):
+                return q, rise
+        raise RuntimeError(f"no clear approach within 30 cm above the grasp at {pos.tolist()}")
 
     def _shake(self, pos: np.ndarray, rot: np.ndarray, q_lift: np.ndarray) -> None:
         """Strokes of ±``shake_offset`` and ±``shake_angle`` along and about each axis."""

@@ -108,6 +108,10 @@ def collect(config: EpisodeConfig, grasps: int, out: Path, seed: int = 0,
     meta_path = out / "meta.json"
     if meta_path.is_file():
         old = json.loads(meta_path.read_text())
+        # a key missing from an older meta.json was written before the key existed, when the
+        # episode behaved as its default does now
+        defaults = json.loads(json.dumps(to_dict(EpisodeConfig(object=config.object))))
+        old["episode"] = {**defaults, **old.get("episode", {})}
         if old != json.loads(json.dumps(meta)):
             raise ValueError(f"{out} holds a different data set (meta.json differs); "
                              "use another --out")

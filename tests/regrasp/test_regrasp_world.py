@@ -55,3 +55,50 @@ def test_adjustments_compose_in_the_hand_frame(box_world):
     np.testing.assert_allclose(compose_adjustment(batch, np.zeros((4, 6))), batch, atol=1e-12)
     np.testing.assert_allclose(compose_adjustment(batch, batch)[2],
                                compose_adjustment(batch[2], batch[2]), atol=1e-12)
+
+
+def _finger_distance(world: RegraspWorld, q: np.ndarray) -> float:
+    """Closest distance (negative: depth) of a finger link to the object with the arm at q."""
+    import pybullet as p
+    world.world.reset(0)
+    world.robot.reset_joints(q)
+    return min(c[8] for link in world.robot.finger_links
+               for c in p.getClosestPoints(world.robot.body, world.object_id, 0.1,
+                                           linkIndexA=link, physicsClientId=world.client))
+
+
+def test_clear_approach_starts_with_no_finger_inside_the_object():
+    # a box grasped at its diagonal: its 5.1 cm diagonal is wider than the open gripper (4.6 cm)
+    config = EpisodeConfig(object="box", mass=0.4, grip_force=16.0, friction=0.5,
+                           approach_clearance=0.002)
+    world = RegraspWorld(config)
+    try:
+        for offset, inside in ((np.array([0.0, 0.0, 0.0, 0.0, 0.0, np.pi / 4]), True),
+                               (np.zeros(6), False)):
+            pos, rot = world.grasp_pose(offset)
+            world.world.reset(0)
+            q_pre = world._ik(pos + [0, 0, config.approach_height], rot, world._q_rest)
+            # the teleported pre-grasp pose (approach_clearance None) puts a finger in the box
+            assert (_finger_distance(world, q_pre) < -1e-3) == inside
+            world.world.reset(0)
+            q_start, rise = world._clear_start(pos, rot, q_pre)
+            assert _finger_distance(world, q_start) >= 0.002
+            assert (rise > 0) == inside
+            if not inside:  # a clear pre-grasp pose is the start, as without the option
+                np.testing.assert_array_equal(q_start, q_pre)
+    finally:
+        world.close()
+
+
+def test_a_data_set_from_before_a_new_episode_key_resumes_as_its_default(tmp_path):
+    import json
+
+    from regrasp.data import collect
+    config = EpisodeConfig(object="box")
+    collect(config, 0, tmp_path)  # writes meta.json only
+    meta = json.loads((tmp_path / "meta.json").read_text())
+    del meta["episode"]["approach_clearance"]  # as written before the key existed
+    (tmp_path / "meta.json").write_text(json.dumps(meta))
+    collect(config, 0, tmp_path)  # same behaviour: resumes
+    with pytest.raises(ValueError, match="meta.json differs"):
+        collect(EpisodeConfig(object="box", approach_clearance=0.002), 0, tmp_path)
