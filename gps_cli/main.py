@@ -33,7 +33,13 @@ def main(argv: list[str] | None = None) -> int:
         sp.set_defaults(_module=module)
         importlib.import_module(module).add_arguments(sp)
     args = parser.parse_args(argv)
-    return int(importlib.import_module(args._module).run(args) or 0)
+    from gps.utils.config import ConfigError
+
+    try:
+        return int(importlib.import_module(args._module).run(args) or 0)
+    except ConfigError as err:  # a bad config is the user's input: its message, no traceback
+        print(f"gps {args.command}: error: {err}", file=sys.stderr)
+        return 2
 
 
 if __name__ == "__main__":

@@ -102,3 +102,14 @@ def test_a_data_set_from_before_a_new_episode_key_resumes_as_its_default(tmp_pat
     collect(config, 0, tmp_path)  # same behaviour: resumes
     with pytest.raises(ValueError, match="meta.json differs"):
         collect(EpisodeConfig(object="box", approach_clearance=0.002), 0, tmp_path)
+
+
+def test_a_bad_episode_value_is_one_line_naming_the_key_and_file(tmp_path, capsys):
+    from gps_cli.main import main
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("episode:\n  approach_clearance: -0.01\n")
+    assert main(["regrasp", "--config", str(bad), "collect", "--object", "box", "--grasps", "1",
+                 "--out", str(tmp_path / "data")]) == 2
+    err = capsys.readouterr().err
+    assert "approach_clearance" in err and "bad.yaml" in err and "Traceback" not in err
+    assert not (tmp_path / "data").exists()  # nothing was started
