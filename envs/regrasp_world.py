@@ -253,10 +253,25 @@ class RegraspWorld:
         self.client = self.world.client
         self.sensors = TactileSensors(self.robot, config.tactile)
         self.sensors.watch(self.world.object_id)
+        self._ignore_far_links()
         self.table_top = world_cfg.table_top
         self.nominal_position = np.array([*config.position, self.table_top + 0.5 * self.height
                                           + config.grasp_height])
         self._q_rest = np.array(world_cfg.default_joints)
+
+    def _ignore_far_links(self) -> None:
+        """Take the robot's links off the right arm out of collision detection.
+
+        The left arm, head, torso and pedestal cannot reach the object, and the arm is driven
+        kinematically, so they only cost time: about a third of an idle physics step. Episodes
+        are bit-identical with and without them (the shipped data sets' first grasps repeat
+        exactly; ``tests/regrasp/test_regrasp_world.py``).
+        """
+        body, c = self.robot.body, self.client
+        for link in range(-1, p.getNumJoints(body, physicsClientId=c)):
+            name = p.getJointInfo(body, link, physicsClientId=c)[12].decode() if link >= 0 else ""
+            if not name.startswith(("right_", "r_gripper_")):
+                p.setCollisionFilterGroupMask(body, link, 0, 0, physicsClientId=c)
 
     def _max_extent(self) -> float:
         extents = []
@@ -288,8 +303,8 @@ class RegraspWorld:
         fingers and the object stay fully dynamic, and contacts see the arm's velocity.
         """
         body, c = self.robot.body, self.client
-        for j, angle, rate in zip(self.robot.arm, q, qd, strict=True):
-            p.resetJointState(body, j, float(angle), float(rate), physicsClientId=c)
+        p.resetJointStatesMultiDof(body, self.robot.arm, [[float(a)] for a in q],
+                                   targetVelocities=[[float(v)] for v in qd], physicsClientId=c)
         p.setJointMotorControlArray(body, self.robot.arm, p.POSITION_CONTROL,
                                     targetPositions=list(map(float, q)),
                                     targetVelocities=list(map(float, qd)),

@@ -113,3 +113,16 @@ def test_a_bad_episode_value_is_one_line_naming_the_key_and_file(tmp_path, capsy
     err = capsys.readouterr().err
     assert "approach_clearance" in err and "bad.yaml" in err and "Traceback" not in err
     assert not (tmp_path / "data").exists()  # nothing was started
+
+
+def test_links_off_the_right_arm_out_of_collision_change_no_episode(box_world, monkeypatch):
+    monkeypatch.setattr(RegraspWorld, "_ignore_far_links", lambda self: None)
+    full = RegraspWorld(box_world.config)  # every link of the robot in collision detection
+    try:
+        offset = np.array([0.006, -0.008, 0.004, 0.1, -0.05, 0.5])
+        a, b = box_world.run(offset), full.run(offset)
+        for field in ("tactile", "fingers", "wrench", "orientation"):
+            np.testing.assert_array_equal(getattr(a, field), getattr(b, field))
+        assert a.success == b.success
+    finally:
+        full.close()
