@@ -4,7 +4,7 @@ episode:
   shake_cycles: 2
   # a length in metres: start the approach with every finger that far from the object, not
   # teleported to the pre-grasp pose (where a finger starts inside the cylinder or the box in
-  # 35-40 % of grasps); harder and not re-based yet (docs/regrasp.md round 8)
+  # 38-46 % of grasps); harder and not re-based yet (docs/regrasp.md round 8)
   approach_clearance: null
 objects:
   cylinder: {mass: 0.25, grip_force: 16.0, friction: 0.5}

@@ -126,7 +126,7 @@ class EpisodeConfig:
     the pre-grasp pose at ``approach_speed`` before the timed descent, so a finger that would
     have started inside the object lands on it instead. ``None``: the arm is teleported to the
     pre-grasp pose, where with the seed's noise a finger starts inside the cylinder or the box
-    in 35-40 % of grasps and the solver ejects the object before the window (rounds 1-7)."""
+    in 38-46 % of grasps and the solver pushes the object out before the window (rounds 1-7)."""
     approach_speed: float = 0.16
     """Mean speed of that approach above the pre-grasp pose, m/s (the timed descent's)."""
     close_s: float = 0.5
@@ -400,6 +400,23 @@ class RegraspWorld:
                        for link in robot.finger_links):
                 return q, rise
         raise RuntimeError(f"no clear approach within 30 cm above the grasp at {pos.tolist()}")
+
+    def start_penetration(self, offset: np.ndarray) -> float:
+        """How deep a finger link is inside the object where the episode of ``offset`` starts.
+
+        Metres, 0 if none touches: the arm at its start pose (the pre-grasp pose, or above it
+        with ``approach_clearance``), the object at rest, no physics step taken.
+        """
+        self.world.reset(0)
+        pos, rot = self.grasp_pose(np.asarray(offset, dtype=np.float64))
+        q_start, _ = self._clear_start(
+            pos, rot, self._ik(pos + [0, 0, self.config.approach_height], rot, self._q_rest))
+        self.robot.reset_joints(q_start)
+        body, c = self.robot.body, self.client
+        distances = [point[8] for link in self.robot.finger_links
+                     for point in p.getClosestPoints(body, self.object_id, 0.0, linkIndexA=link,
+                                                     physicsClientId=c)]
+        return max(0.0, -min(distances, default=0.0))
 
     def _shake(self, pos: np.ndarray, rot: np.ndarray, q_lift: np.ndarray) -> None:
         """Strokes of ±``shake_offset`` and ±``shake_angle`` along and about each axis."""

@@ -17,13 +17,14 @@ import dataclasses
 from pathlib import Path
 
 import numpy as np
+from tqdm import tqdm
 
-from envs.regrasp_world import compose_adjustment
+from envs.regrasp_world import RegraspWorld, compose_adjustment
 from gps.utils.config import load_yaml
 from gps.utils.io import atomic_write_text
 from regrasp.combined import distill, load_combined, save_combined
 from regrasp.config import RegraspConfig
-from regrasp.data import collect, load_dataset
+from regrasp.data import GraspDataset, collect, load_dataset
 from regrasp.evaluate import evaluate_object, markdown_table, read_rows, write_row
 from regrasp.predictor import FeatureExtractor, cross_validate, modality_features
 from regrasp.probe import ORACLE_SUBSETS, error_r2, least_squares_policy, partial_undo
@@ -93,13 +94,17 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                        "least-squares linear policy in the simulator")
     q.add_argument("--object", required=True, choices=("cylinder", "box", "ball", "novel"))
     q.add_argument("--data", type=Path, default=None, help="data set (default runs/regrasp/OBJECT)")
-    q.add_argument("--components", type=int, nargs="+", default=[5, 10, 20])
+    q.add_argument("--components", type=int, nargs="*", default=[5, 10, 20],
+                   help="feature counts of the R² table (none: no table)")
     q.add_argument("--simulate", type=int, default=0, metavar="N",
                    help="regrasp N failed grasps with the least-squares policy (reps.components "
                         "inputs), always shaken")
     q.add_argument("--oracle", type=int, default=0, metavar="N",
                    help="regrasp N failed grasps undoing their exact error, in parts (which "
                         "errors fail grasps), always shaken")
+    q.add_argument("--start", type=int, default=0, metavar="N",
+                   help="of the data set's first N grasps, how many start with a finger inside "
+                        "the object (episode.approach_clearance says where the arm starts)")
     q.add_argument("--workers", type=int, default=1, help="simulator processes")
 
 
@@ -178,16 +183,38 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
+def _probe_start(config: RegraspConfig, name: str, data: GraspDataset, n: int) -> None:
+    """Print the share of the first ``n`` grasps whose start pose has a finger in the object."""
+    world = RegraspWorld(config.episode_for(name))
+    try:
+        depth = np.array([world.start_penetration(o) for o in tqdm(data.offset[:n],
+                                                                   desc="start poses")])
+    finally:
+        world.close()
+    inside = depth > 1e-3
+    held = data.success[:len(depth)]
+    print(f"{name}: a finger > 1 mm inside the object at the start pose in "
+          f"{100 * inside.mean():.1f} % of {len(depth)} grasps"
+          + (f" (median depth {1e3 * np.median(depth[inside]):.1f} mm; those held "
+             f"{100 * held[inside].mean():.1f} %, the others {100 * held[~inside].mean():.1f} %)"
+             if inside.any() and (~inside).any() else ""))
+
+
 def _probe(args: argparse.Namespace, config: RegraspConfig) -> int:
     data_dir = args.data or Path("runs/regrasp") / args.object
     data = load_dataset(data_dir)
+    if args.start:
+        _probe_start(config, args.object, data, args.start)
+    if not (args.components or args.simulate or args.oracle):
+        return 0
     model = fitted_model([data_dir], config, data_dir)
     failed = ~data.success
     phi = model.encode(data.tactile[failed])[1]
     offsets = data.offset[failed]
-    print(f"{args.object}: {int(failed.sum())} failed grasps of {len(failed)}; out-of-fold R² of "
-          "the hand-frame error from k PCA features")
-    print("| k | x | y | z | roll | pitch | yaw |\n|---|---|---|---|---|---|---|")
+    if args.components:
+        print(f"{args.object}: {int(failed.sum())} failed grasps of {len(failed)}; out-of-fold "
+              "R² of the hand-frame error from k PCA features")
+        print("| k | x | y | z | roll | pitch | yaw |\n|---|---|---|---|---|---|---|")
     for k in args.components:
         r2 = error_r2(phi[:, :k], offsets, seed=config.seed)
         print(f"| {k} | " + " | ".join(f"{v:.2f}" for v in r2) + " |")

@@ -57,32 +57,27 @@ def test_adjustments_compose_in_the_hand_frame(box_world):
                                compose_adjustment(batch[2], batch[2]), atol=1e-12)
 
 
-def _finger_distance(world: RegraspWorld, q: np.ndarray) -> float:
-    """Closest distance (negative: depth) of a finger link to the object with the arm at q."""
+def test_clear_approach_starts_with_no_finger_inside_the_object(box_world):
+    import dataclasses
+
     import pybullet as p
-    world.world.reset(0)
-    world.robot.reset_joints(q)
-    return min(c[8] for link in world.robot.finger_links
-               for c in p.getClosestPoints(world.robot.body, world.object_id, 0.1,
-                                           linkIndexA=link, physicsClientId=world.client))
-
-
-def test_clear_approach_starts_with_no_finger_inside_the_object():
     # a box grasped at its diagonal: its 5.1 cm diagonal is wider than the open gripper (4.6 cm)
-    config = EpisodeConfig(object="box", mass=0.4, grip_force=16.0, friction=0.5,
-                           approach_clearance=0.002)
+    diagonal, centred = np.array([0.0, 0.0, 0.0, 0.0, 0.0, np.pi / 4]), np.zeros(6)
+    assert box_world.start_penetration(diagonal) > 1e-3  # teleported: a finger in a corner
+    assert box_world.start_penetration(centred) == 0.0
+    config = dataclasses.replace(box_world.config, approach_clearance=0.002)
     world = RegraspWorld(config)
     try:
-        for offset, inside in ((np.array([0.0, 0.0, 0.0, 0.0, 0.0, np.pi / 4]), True),
-                               (np.zeros(6), False)):
+        assert world.start_penetration(diagonal) == 0.0
+        for offset, inside in ((diagonal, True), (centred, False)):
             pos, rot = world.grasp_pose(offset)
             world.world.reset(0)
             q_pre = world._ik(pos + [0, 0, config.approach_height], rot, world._q_rest)
-            # the teleported pre-grasp pose (approach_clearance None) puts a finger in the box
-            assert (_finger_distance(world, q_pre) < -1e-3) == inside
-            world.world.reset(0)
             q_start, rise = world._clear_start(pos, rot, q_pre)
-            assert _finger_distance(world, q_start) >= 0.002
+            world.robot.reset_joints(q_start)
+            assert not any(p.getClosestPoints(world.robot.body, world.object_id, 0.002,
+                                              linkIndexA=link, physicsClientId=world.client)
+                           for link in world.robot.finger_links)
             assert (rise > 0) == inside
             if not inside:  # a clear pre-grasp pose is the start, as without the option
                 np.testing.assert_array_equal(q_start, q_pre)
