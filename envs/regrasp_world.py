@@ -333,15 +333,14 @@ class RegraspWorld:
         Returns:
             The recorded window and the outcome.
         """
-        cfg, robot = self.config, self.robot
+        cfg = self.config
         self.world.reset(0)
         pos, rot = self.grasp_pose(np.asarray(offset, dtype=np.float64))
-        q_pre = self._ik(pos + [0, 0, cfg.approach_height], rot, self._q_rest)
+        q_pre = self._pre_grasp(pos, rot)
         q_grasp = self._ik(pos, rot, q_pre)
         q_lift = self._ik(pos + [0, 0, cfg.lift_height], rot, q_grasp)
+        q_start, rise = self._start(pos, rot, q_pre)  # IK reads the arm: teleport it after
         dt = 1.0 / cfg.physics_hz
-        q_start, rise = self._clear_start(pos, rot, q_pre)
-        robot.reset_joints(q_start)
         if rise > 0:
             self._move(q_start, q_pre, max(1, round(rise / cfg.approach_speed / dt)), self._step)
         n_descent = round(cfg.descent_s / dt)
@@ -362,7 +361,7 @@ class RegraspWorld:
 
         counter = [0]
         self._move(q_pre, q_grasp, n_descent, step)
-        robot.set_gripper(closed=True, force=cfg.grip_force)
+        self.robot.set_gripper(closed=True, force=cfg.grip_force)
         for _ in range(n_close):
             step()
         self._move(q_grasp, q_lift, n_lift, step)
@@ -378,28 +377,38 @@ class RegraspWorld:
         self._shake(pos + [0, 0, cfg.lift_height], rot, q_lift)
         return window._replace(success=self.held())
 
-    def _clear_start(self, pos: np.ndarray, rot: np.ndarray,
-                     q_pre: np.ndarray) -> tuple[np.ndarray, float]:
-        """The arm's start pose and its height above the pre-grasp pose (metres).
+    def _pre_grasp(self, pos: np.ndarray, rot: np.ndarray) -> np.ndarray:
+        """Arm angles (7,) of the pre-grasp pose, ``approach_height`` above the grasp."""
+        return self._ik(pos + [0, 0, self.config.approach_height], rot, self._q_rest)
 
-        The pre-grasp pose itself without ``approach_clearance`` or where it is clear; else the
-        lowest pose above it, in 5 mm steps (up to 30 cm), with every finger link at least
+    def _start(self, pos: np.ndarray, rot: np.ndarray,
+               q_pre: np.ndarray) -> tuple[np.ndarray, float]:
+        """Teleport the arm to where the episode of a grasp at ``pos``, ``rot`` starts.
+
+        Returns the start pose and its height above the pre-grasp pose ``q_pre`` (metres):
+        the pre-grasp pose itself without ``approach_clearance`` or where it is clear; else
+        the lowest pose above it, in 5 mm steps (up to 30 cm), with every finger link at least
         ``approach_clearance`` from the object.
         """
-        cfg, robot = self.config, self.robot
-        if cfg.approach_clearance is None:
-            return q_pre, 0.0
+        cfg = self.config
         q = q_pre
-        for k in range(61):
+        for k in range(61 if cfg.approach_clearance is not None else 1):
             rise = 0.005 * k
             if k:
                 q = self._ik(pos + [0, 0, cfg.approach_height + rise], rot, q)
-            robot.reset_joints(q)
-            if not any(p.getClosestPoints(robot.body, self.object_id, cfg.approach_clearance,
-                                          linkIndexA=link, physicsClientId=self.client)
-                       for link in robot.finger_links):
+            self.robot.reset_joints(q)
+            if cfg.approach_clearance is None or not self._finger_points(cfg.approach_clearance):
                 return q, rise
         raise RuntimeError(f"no clear approach within 30 cm above the grasp at {pos.tolist()}")
+
+    def _finger_points(self, distance: float) -> list[tuple]:
+        """Closest points between the finger links and the object within ``distance`` (m).
+
+        PyBullet's tuples; a point's distance (index 8) is negative inside the object.
+        """
+        return [point for link in self.robot.finger_links
+                for point in p.getClosestPoints(self.robot.body, self.object_id, distance,
+                                                linkIndexA=link, physicsClientId=self.client)]
 
     def start_penetration(self, offset: np.ndarray) -> float:
         """How deep a finger link is inside the object where the episode of ``offset`` starts.
@@ -409,14 +418,8 @@ class RegraspWorld:
         """
         self.world.reset(0)
         pos, rot = self.grasp_pose(np.asarray(offset, dtype=np.float64))
-        q_start, _ = self._clear_start(
-            pos, rot, self._ik(pos + [0, 0, self.config.approach_height], rot, self._q_rest))
-        self.robot.reset_joints(q_start)
-        body, c = self.robot.body, self.client
-        distances = [point[8] for link in self.robot.finger_links
-                     for point in p.getClosestPoints(body, self.object_id, 0.0, linkIndexA=link,
-                                                     physicsClientId=c)]
-        return max(0.0, -min(distances, default=0.0))
+        self._start(pos, rot, self._pre_grasp(pos, rot))
+        return max(0.0, -min((point[8] for point in self._finger_points(0.0)), default=0.0))
 
     def _shake(self, pos: np.ndarray, rot: np.ndarray, q_lift: np.ndarray) -> None:
         """Strokes of ±``shake_offset`` and ±``shake_angle`` along and about each axis."""

@@ -60,7 +60,6 @@ def test_adjustments_compose_in_the_hand_frame(box_world):
 def test_clear_approach_starts_with_no_finger_inside_the_object(box_world):
     import dataclasses
 
-    import pybullet as p
     # a box grasped at its diagonal: its 5.1 cm diagonal is wider than the open gripper (4.6 cm)
     diagonal, centred = np.array([0.0, 0.0, 0.0, 0.0, 0.0, np.pi / 4]), np.zeros(6)
     assert box_world.start_penetration(diagonal) > 1e-3  # teleported: a finger in a corner
@@ -72,12 +71,9 @@ def test_clear_approach_starts_with_no_finger_inside_the_object(box_world):
         for offset, inside in ((diagonal, True), (centred, False)):
             pos, rot = world.grasp_pose(offset)
             world.world.reset(0)
-            q_pre = world._ik(pos + [0, 0, config.approach_height], rot, world._q_rest)
-            q_start, rise = world._clear_start(pos, rot, q_pre)
-            world.robot.reset_joints(q_start)
-            assert not any(p.getClosestPoints(world.robot.body, world.object_id, 0.002,
-                                              linkIndexA=link, physicsClientId=world.client)
-                           for link in world.robot.finger_links)
+            q_pre = world._pre_grasp(pos, rot)
+            q_start, rise = world._start(pos, rot, q_pre)  # leaves the arm there
+            assert not world._finger_points(0.002)
             assert (rise > 0) == inside
             if not inside:  # a clear pre-grasp pose is the start, as without the option
                 np.testing.assert_array_equal(q_start, q_pre)
