@@ -6,7 +6,7 @@ Subcommands:
     train      an object's grasp model and REPS regrasp policy, with its learning curve
     distill    the combined network from the trained policies (Adam via TorchPolicyOpt, LM)
     eval       seed 000 Table 1: success after 0-3 regrasps and after 1 combined regrasp
-    probe      how much of the grasp error the policy features carry (a linear-policy ceiling)
+    probe      how much of the grasp error the features carry (linear and nonlinear ceilings)
     curves     learning curves of several policy folders in one PNG
 """
 
@@ -26,8 +26,22 @@ from regrasp.combined import distill, load_combined, save_combined
 from regrasp.config import RegraspConfig
 from regrasp.data import GraspDataset, collect, load_dataset
 from regrasp.evaluate import evaluate_object, markdown_table, read_rows, write_row
-from regrasp.predictor import FeatureExtractor, cross_validate, modality_features
-from regrasp.probe import ORACLE_SUBSETS, error_r2, least_squares_policy, partial_undo
+from regrasp.model import GraspModel
+from regrasp.predictor import (
+    MODALITIES,
+    FeatureExtractor,
+    cross_validate,
+    modality_features,
+    pooled,
+)
+from regrasp.probe import (
+    ORACLE_SUBSETS,
+    error_r2,
+    least_squares_policy,
+    nonlinear_readout,
+    partial_undo,
+    r2_score,
+)
 from regrasp.runner import GraspRunner
 from regrasp.train import (
     fitted_model,
@@ -102,6 +116,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     q.add_argument("--oracle", type=int, default=0, metavar="N",
                    help="regrasp N failed grasps undoing their exact error, in parts (which "
                         "errors fail grasps), always shaken")
+    q.add_argument("--ceiling", type=int, default=0, metavar="N",
+                   help="regrasp N failed grasps with their error read out of fold by boosted "
+                        "trees: from the 20 PCA features, then with --with's modalities too")
+    q.add_argument("--with", dest="with_modalities", nargs="*", default=["fingers", "wrench"],
+                   choices=MODALITIES[1:], help="modalities beside the tactile features in "
+                   "--ceiling's second row (default: fingers wrench)")
     q.add_argument("--start", type=int, default=0, metavar="N",
                    help="of the data set's first N grasps, how many start with a finger inside "
                         "the object (episode.approach_clearance says where the arm starts)")
@@ -205,7 +225,7 @@ def _probe(args: argparse.Namespace, config: RegraspConfig) -> int:
     data = load_dataset(data_dir)
     if args.start:
         _probe_start(config, args.object, data, args.start)
-    if not (args.components or args.simulate or args.oracle):
+    if not (args.components or args.simulate or args.oracle or args.ceiling):
         return 0
     model = fitted_model([data_dir], config, data_dir)
     failed = ~data.success
@@ -238,4 +258,29 @@ def _probe(args: argparse.Namespace, config: RegraspConfig) -> int:
                 results = runner.run(compose_adjustment(offsets[:n],
                                                         partial_undo(offsets[:n], dims)), "always")
                 print(f"| {label} | {100 * np.mean([r.held for r in results]):.0f} % |")
+    if args.ceiling:
+        _probe_ceiling(args, config, model, data, phi)
     return 0
+
+
+def _probe_ceiling(args: argparse.Namespace, config: RegraspConfig, model: GraspModel,
+                   data: GraspDataset, phi: np.ndarray) -> None:
+    """Regrasp failed grasps with :func:`nonlinear_readout` of their error, per input set."""
+    failed = ~data.success
+    offsets, n = data.offset[failed], min(args.ceiling, int(failed.sum()))
+    rows = {f"tactile, {phi.shape[1]} PCA features": phi}
+    if args.with_modalities:
+        levels = config.features.temporal_levels
+        rows[" + ".join(["tactile"] + args.with_modalities)] = np.hstack(
+            [phi] + [pooled(getattr(data, m)[failed], levels) for m in args.with_modalities])
+    print(f"{args.object}: the hand-frame error of its {len(offsets)} failed grasps read out of "
+          f"fold by boosted trees (R²), and the first {n} regrasped with it, always shaken")
+    print("| inputs | x | y | z | roll | pitch | yaw | held after 1 regrasp |\n"
+          "|---|---|---|---|---|---|---|---|")
+    with GraspRunner(config.episode_for(args.object), {"own": model}, "own",
+                     args.workers) as runner:
+        for label, inputs in rows.items():
+            pred = nonlinear_readout(inputs, offsets, seed=config.seed)
+            results = runner.run(compose_adjustment(offsets[:n], pred[:n]), "always")
+            print(f"| {label} | " + " | ".join(f"{v:.2f}" for v in r2_score(pred, offsets))
+                  + f" | {100 * np.mean([r.held for r in results]):.0f} % |", flush=True)

@@ -20,12 +20,12 @@ from gps.utils.io import atomic_write_bytes
 from regrasp.data import GraspDataset
 from regrasp.sthmp import STHMPConfig, extract_patches, ksvd, sthmp_features, temporal_pyramid
 
-__all__ = ["MODALITIES", "FeatureExtractor", "cross_validate", "modality_features"]
+__all__ = ["MODALITIES", "FeatureExtractor", "cross_validate", "modality_features", "pooled"]
 
 MODALITIES = ("tactile", "fingers", "wrench", "orientation")
 
 
-def _pooled(frames: np.ndarray, levels: tuple[int, ...]) -> np.ndarray:
+def pooled(frames: np.ndarray, levels: tuple[int, ...]) -> np.ndarray:
     """Temporal-pyramid max pooling of ``[x, −x]``: (N, T, d) → (N, 2·d·Σ levels)."""
     both = np.concatenate([frames, -frames], axis=-1)
     return temporal_pyramid(both, levels).reshape(frames.shape[0], -1)
@@ -59,7 +59,7 @@ class FeatureExtractor:
         D, _ = ksvd(patches[pick], config.atoms, config.sparsity, config.ksvd_iterations, rng)
         mean, std = {}, {}
         for m in MODALITIES[1:]:
-            f = _pooled(getattr(data, m), config.temporal_levels)
+            f = pooled(getattr(data, m), config.temporal_levels)
             mean[m], std[m] = f.mean(axis=0), np.maximum(f.std(axis=0), 1e-6)
         return cls(config, D, mean, std)
 
@@ -69,7 +69,7 @@ class FeatureExtractor:
             return np.concatenate([self.features(data, m) for m in MODALITIES], axis=1)
         if modality == "tactile":
             return sthmp_features(data.tactile, self.dictionary, self.config)
-        f = _pooled(getattr(data, modality), self.config.temporal_levels)
+        f = pooled(getattr(data, modality), self.config.temporal_levels)
         return ((f - self.mean[modality]) / self.std[modality]).astype(np.float32)
 
     def save(self, path: Path) -> None:

@@ -5,7 +5,9 @@ from regrasp.probe import (
     ORACLE_SUBSETS,
     error_r2,
     least_squares_policy,
+    nonlinear_readout,
     partial_undo,
+    r2_score,
     undo_adjustment,
 )
 
@@ -40,3 +42,16 @@ def test_partial_undo_fixes_only_the_chosen_errors():
     np.testing.assert_allclose(moved[:, 3:], offsets[:, 3:], atol=1e-12)
     only_x = partial_undo(offsets, ORACLE_SUBSETS["x"])
     assert np.all(only_x[:, 1:] == 0) and np.all(only_x[:, 0] != 0)
+
+
+def test_nonlinear_readout_reads_a_saturating_sensor_out_of_fold():
+    """Trees read a monotone but saturating reading of x that a linear map reads poorly, and
+    nothing from noise: an in-fold fit would score the noise columns well above zero."""
+    rng = np.random.default_rng(5)
+    offsets = rng.normal(0.0, [0.01] * 3 + [0.17, 0.17, 1.0], (300, 6))
+    x = undo_adjustment(offsets)[:, 0]
+    inputs = np.column_stack([np.tanh(x / 0.003) ** 3, rng.normal(size=(300, 3))])
+    pred = nonlinear_readout(inputs, offsets)
+    r2 = r2_score(pred, offsets)
+    assert r2[0] > 0.95 > error_r2(inputs, offsets)[0] + 0.1  # linear: 0.83
+    assert np.all(r2[1:] < 0.05)
