@@ -1,7 +1,7 @@
-"""Do the policy's features carry the grasp error? A ceiling for linear regrasp policies.
+"""Do the policy's features carry the grasp error? Ceilings for linear and other policies.
 
 A regrasp policy can only undo what its features reveal. In simulation the error of every
-grasp is known, so two cheap checks bound what REPS can reach with a given feature set:
+grasp is known, so these checks bound what REPS can reach with a given feature set:
 
 - :func:`error_r2`: cross-validated R² of a ridge map from the first ``k`` PCA features of
   the failed grasps to the adjustment that would undo each of them exactly
