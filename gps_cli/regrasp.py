@@ -23,7 +23,7 @@ from envs.regrasp_world import RegraspWorld, compose_adjustment
 from gps.utils.config import load_yaml
 from gps.utils.io import atomic_write_text
 from regrasp.combined import distill, load_combined, save_combined
-from regrasp.config import RegraspConfig
+from regrasp.config import TARGETS, RegraspConfig
 from regrasp.data import GraspDataset, collect, load_dataset
 from regrasp.evaluate import evaluate_object, markdown_table, read_rows, write_row
 from regrasp.model import GraspModel
@@ -88,11 +88,18 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     d = sub.add_parser("distill", help="the combined policy from the trained linear ones")
     d.add_argument("--policies", type=Path, default=_POLICIES)
     d.add_argument("--data-root", type=Path, default=Path("runs/regrasp"))
+    d.add_argument("--targets", choices=TARGETS, default=None,
+                   help="what the network is fitted to (default: config distill.targets); "
+                        "undo: the exact undo of each grasp's error, a privileged teacher")
+    d.add_argument("--out", type=Path, default=None,
+                   help="combined policy file (default POLICIES/combined.pt)")
     e = sub.add_parser("eval", help="seed 000 Table 1 (markdown + CSV)")
     e.add_argument("--objects", nargs="+", default=["cylinder", "box", "ball", "novel"])
     e.add_argument("--grasps", type=int, default=100, help="random grasps per object")
     e.add_argument("--workers", type=int, default=1, help="simulator processes")
     e.add_argument("--policies", type=Path, default=_POLICIES)
+    e.add_argument("--combined", type=Path, default=None,
+                   help="combined policy file (default POLICIES/combined.pt)")
     e.add_argument("--combined-only", action="store_true",
                    help="only the combined column (to compare distillations on the same "
                         "grasps; predictor acc. is then the general predictor's)")
@@ -145,14 +152,18 @@ def run(args: argparse.Namespace) -> int:
               f"{trained.seconds:.0f} s -> {args.out / (args.object + '.pt')}")
         return 0
     if args.action == "distill":
-        trained = {n: load_trained(args.policies / f"{n}.pt", config)
-                   for n in config.distill.training_objects}
+        if args.targets is not None:
+            config = dataclasses.replace(config, distill=dataclasses.replace(
+                config.distill, targets=args.targets))
+        trained = ({n: load_trained(args.policies / f"{n}.pt", config)
+                    for n in config.distill.training_objects}
+                   if config.distill.targets == "teachers" else {})
         combined = distill(trained, args.data_root, config)
-        save_combined(combined, args.policies / "combined.pt")
+        save_combined(combined, args.out or args.policies / "combined.pt")
         print(" ".join(f"{k}={v:.4g}" for k, v in combined.report.items()))
         return 0
     if args.action == "eval":
-        combined = load_combined(args.policies / "combined.pt", config)
+        combined = load_combined(args.combined or args.policies / "combined.pt", config)
         for name in args.objects:
             path = args.policies / f"{name}.pt"
             own = (load_trained(path, config)

@@ -5,7 +5,8 @@ training objects' data sets, so one feature space serves every object, the novel
 included. The transfer set (seed 000 §3.3) takes each training object's failed grasps (of its
 training data set, or of the larger collection ``distill.transfer_data`` names): the input is
 their general 20-D PCA features, the target the object's linear policy's correction (its mean
-weights on its own 5 PCA features).
+weights on its own 5 PCA features), or with ``distill.targets: undo`` the exact undo of the
+grasp's error that only the simulator knows (a privileged teacher, not the seed's).
 """
 
 from __future__ import annotations
@@ -23,6 +24,7 @@ from regrasp.config import RegraspConfig
 from regrasp.data import GraspDataset, load_dataset
 from regrasp.distill import TanhNet, fit_adam, fit_lm, fit_standardized, split_transfer_set
 from regrasp.model import GraspModel
+from regrasp.probe import undo_adjustment
 from regrasp.train import TrainedObject, fitted_model
 
 __all__ = ["GENERAL", "CombinedPolicy", "distill", "load_combined", "network_inputs",
@@ -72,23 +74,31 @@ def network_inputs(phi: dict[str, np.ndarray], teachers: list[str], components: 
 
 
 def transfer_set(trained: dict[str, TrainedObject], datasets: dict[str, GraspDataset],
-                 general: GraspModel, teacher_components: int = 0
+                 general: GraspModel, teacher_components: int = 0, targets: str = "teachers"
                  ) -> tuple[np.ndarray, np.ndarray]:
     """Inputs (n, 20 + t·k) and target corrections (n, 6) from every object's failed grasps.
 
-    The target is the grasp's own object's policy on its own features; with
-    ``teacher_components`` k > 0 the inputs also hold every teacher's first k features.
+    Args:
+        trained: The teachers by object; unused (may be empty) with ``targets="undo"``.
+        datasets: Per training object, the data set whose failed grasps are the examples.
+        general: The general grasp model, whose 20 PCA features are the inputs.
+        teacher_components: k > 0: the inputs also hold every teacher's first k features.
+        targets: ``teachers``: the grasp's own object's policy on its own features (seed 000
+            §3.3); ``undo``: the exact undo of the grasp's error (privileged, simulation only).
     """
     teachers = list(trained) if teacher_components else []
     X, Y = [], []
-    for name, obj in trained.items():
-        tactile = datasets[name].tactile[~datasets[name].success]
+    for name, data in datasets.items():
+        tactile = data.tactile[~data.success]
         phi = {GENERAL: general.encode(tactile)[1]}
         for t in teachers:
             phi[teacher_key(t)] = trained[t].model.encode(tactile)[1]
-        own = phi[teacher_key(name)] if teachers else obj.model.encode(tactile)[1]
         X.append(network_inputs(phi, teachers, teacher_components))
-        Y.append(obj.correction(own))
+        if targets == "undo":
+            Y.append(undo_adjustment(data.offset[~data.success]))
+        else:
+            own = phi[teacher_key(name)] if teachers else trained[name].model.encode(tactile)[1]
+            Y.append(trained[name].correction(own))
     return np.concatenate(X), np.concatenate(Y)
 
 
@@ -96,15 +106,28 @@ def distill(trained: dict[str, TrainedObject], data_root: Path, config: RegraspC
             ) -> CombinedPolicy:
     """Fit the general model, build the transfer set and fit both fitters; keep one.
 
+    Args:
+        trained: Every ``config.distill.training_objects``' teacher; may be empty with
+            ``distill.targets: undo``.
+        data_root: Folder of the objects' data sets.
+        config: Run config (``distill`` above all).
+
     Returns:
         The combined policy with the network of ``config.distill.fitter``.
+
+    Raises:
+        ValueError: A training object has no teacher and the targets are the teachers'.
     """
     cfg = config.distill
+    missing = [n for n in cfg.training_objects if n not in trained]
+    if cfg.targets == "teachers" and missing:
+        raise ValueError(f"distill.targets: teachers needs the trained policies of {missing}")
     datasets = {name: load_dataset(Path(data_root) / cfg.transfer_data.get(name, name))
-                for name in trained}
-    general = fitted_model([Path(data_root) / n for n in trained], config, Path(data_root))
+                for name in cfg.training_objects}
+    general = fitted_model([Path(data_root) / n for n in cfg.training_objects], config,
+                           Path(data_root))
     k = config.reps.components if cfg.teacher_inputs else 0
-    X, Y = transfer_set(trained, datasets, general, k)
+    X, Y = transfer_set(trained, datasets, general, k, cfg.targets)
     split = split_transfer_set(X, Y, cfg, seed=config.seed)
     report: dict[str, float] = {"examples": float(len(X)), "test": float(len(split.X_test)),
                                 "target_ms": float(np.mean(split.Y_test**2))}
@@ -123,7 +146,7 @@ def distill(trained: dict[str, TrainedObject], data_root: Path, config: RegraspC
                                                   / split.Y_test.var(axis=0)))
         report[f"{name}_train_mse"] = float(np.mean((nets[name](split.X_train)
                                                      - split.Y_train)**2))
-    teachers = {n: obj.model for n, obj in trained.items()} if k else {}
+    teachers = {n: trained[n].model for n in cfg.training_objects} if k else {}
     return CombinedPolicy(general, nets[cfg.fitter], report, teachers, k)
 
 

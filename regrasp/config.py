@@ -8,10 +8,14 @@ from dataclasses import dataclass, field
 from envs.regrasp_world import EpisodeConfig
 from regrasp.sthmp import STHMPConfig
 
-__all__ = ["EXPLORATIONS", "DistillConfig", "ObjectSettings", "REPSRunConfig", "RegraspConfig"]
+__all__ = ["EXPLORATIONS", "TARGETS", "DistillConfig", "ObjectSettings", "REPSRunConfig",
+           "RegraspConfig"]
 
 EXPLORATIONS = ("parameter", "action")
 """How a regrasp policy explores: in its weights (the seed's) or in its adjustment."""
+
+TARGETS = ("teachers", "undo")
+"""What the combined policy's network is fitted to (:attr:`DistillConfig.targets`)."""
 
 
 @dataclass(frozen=True)
@@ -109,6 +113,13 @@ class DistillConfig:
     """The network also reads each teacher's own ``reps.components`` policy inputs (its grasp
     model applies to any grasp): 20 + 3 × 5 inputs, 846 weights. False: the 20 general
     features alone, the seed's 546 weights."""
+    targets: str = "teachers"
+    """What the network is fitted to. ``teachers``: each failed grasp's own object's linear
+    policy's correction (seed 000 §3.3). ``undo``: the exact hand-frame undo of the grasp's
+    error (:func:`~regrasp.probe.undo_adjustment`), which only the simulator knows: a
+    privileged teacher, as GPS's local controllers see the full state that the global policy
+    does not. It measures what the student could reach with a perfect teacher; it is not the
+    seed's method and needs no trained policies."""
     transfer_data: dict[str, str] = field(default_factory=dict)
     """Per training object, the data set folder (under the data root) whose failed grasps
     make its part of the transfer set; an object not named here uses its training data set.
@@ -116,6 +127,12 @@ class DistillConfig:
     gives a larger transfer set at no training cost (seed 000 §3.3 had 3351 examples)."""
 
     def __post_init__(self) -> None:
+        if self.targets not in TARGETS:
+            raise ValueError(f"distill.targets must be one of {list(TARGETS)}, got "
+                             f"{self.targets!r}")
+        if self.targets == "undo" and self.teacher_inputs:
+            raise ValueError("distill.teacher_inputs reads the teachers' grasp models, which "
+                             "distill.targets: undo does not train; set one of them only")
         unknown = sorted(set(self.transfer_data) - set(self.training_objects))
         if unknown:
             raise ValueError(f"distill.transfer_data names {unknown}, which are not in "

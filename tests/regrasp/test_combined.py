@@ -18,6 +18,7 @@ from regrasp.config import DistillConfig, RegraspConfig
 from regrasp.data import GraspDataset
 from regrasp.model import GraspModel
 from regrasp.policy import LinearRegraspPolicy
+from regrasp.probe import undo_adjustment
 from regrasp.sthmp import STHMPConfig
 from regrasp.train import TrainedObject
 
@@ -53,6 +54,33 @@ def test_transfer_data_takes_the_failed_grasps_of_the_named_collection(tmp_path)
 def test_transfer_data_for_an_object_not_distilled_is_refused_by_name():
     with pytest.raises(ValueError, match=r"distill.transfer_data names \['novel'\]"):
         DistillConfig(transfer_data={"novel": "novel-big"})
+
+
+def test_undo_targets_are_each_failed_grasps_exact_undo_and_need_no_teacher(tmp_path):
+    rng = np.random.default_rng(3)
+    data = {}
+    for name, seed in (("cylinder", 0), ("box", 2)):
+        d = _synthetic(n=60, seed=seed)
+        data[name] = d._replace(offset=rng.normal(0, [0.01] * 3 + [0.2] * 3, (60, 6)))
+        _write(tmp_path / name, data[name])
+    fast = DistillConfig(hidden=2, iterations=200, patience=100, lm_max_nfev=5,
+                         training_objects=("cylinder", "box"), targets="undo")
+    config = RegraspConfig(features=_CFG, antisymmetric_share=0.0, distill=fast)
+    combined = distill({}, tmp_path, config)
+    X, Y = transfer_set({}, data, combined.model, targets="undo")
+    failed = np.concatenate([d.offset[~d.success] for d in data.values()])
+    assert combined.report["examples"] == len(X) == len(failed)
+    np.testing.assert_allclose(Y, undo_adjustment(failed))  # failed grasps only, in order
+    teachers = dataclasses.replace(config, distill=dataclasses.replace(fast, targets="teachers"))
+    with pytest.raises(ValueError, match=r"needs the trained policies of \['cylinder', 'box'\]"):
+        distill({}, tmp_path, teachers)
+
+
+def test_distill_targets_are_checked_by_name():
+    with pytest.raises(ValueError, match=r"distill.targets must be one of .*'oracle'"):
+        DistillConfig(targets="oracle")
+    with pytest.raises(ValueError, match="distill.teacher_inputs reads the teachers"):
+        DistillConfig(targets="undo", teacher_inputs=True)
 
 
 def test_teacher_inputs_are_each_teachers_own_features_and_survive_a_round_trip(tmp_path):
