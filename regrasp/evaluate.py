@@ -50,7 +50,7 @@ def evaluate_object(name: str, config: RegraspConfig, trained: TrainedObject | N
     offsets = rng.normal(0.0, episode.noise_std, (grasps, 6))
     row: dict[str, float] = {"grasps": grasps}
     with GraspRunner(episode, models, GENERAL, workers) as runner:
-        first = runner.run(offsets, "always")
+        first = runner.run(offsets, "always", progress=f"{name}: first grasps")
         held0 = np.array([r.held for r in first])
         judge = "own" if trained is not None else GENERAL
         verdict = np.array([r.stable[judge] for r in first])
@@ -61,7 +61,8 @@ def evaluate_object(name: str, config: RegraspConfig, trained: TrainedObject | N
         if failed:
             phi = {m: np.array([first[i].phi[m] for i in failed]) for m in combined.models()}
             moved = compose_adjustment(offsets[failed], combined.correction(phi))
-            held[failed] = [r.held for r in runner.run(moved, "always")]
+            held[failed] = [r.held for r in runner.run(moved, "always",
+                                                         progress=f"{name}: combined")]
         row["combined_1"] = held.mean()
         if trained is None:
             row.update({f"after_{k}": float("nan") for k in (1, 2, 3)})
@@ -77,7 +78,7 @@ def evaluate_object(name: str, config: RegraspConfig, trained: TrainedObject | N
                 np.array([chains[i][0] for i in ids]),
                 np.array([trained.policy.explore(chains[i][1].phi["own"], rng)[0]
                           for i in ids]))
-            results = runner.run(moved, "always")
+            results = runner.run(moved, "always", progress=f"{name}: regrasp {r}")
             for i, o, res in zip(ids, moved, results, strict=True):
                 held[i] = res.held
                 chains[i] = (o, res)

@@ -10,9 +10,11 @@ predicts a stable grasp: a learner whose reward is 0 for a predicted failure nee
 from __future__ import annotations
 
 import multiprocessing as mp
+from collections.abc import Iterator
 from typing import Literal, NamedTuple
 
 import numpy as np
+from tqdm import tqdm
 
 from envs.regrasp_world import EpisodeConfig, GraspRecord, RegraspWorld
 from regrasp.model import GraspModel
@@ -90,12 +92,17 @@ class GraspRunner:
         else:
             _init(config, models, decider)
 
-    def run(self, offsets: np.ndarray, shake: ShakeMode = "if_stable") -> list[GraspResult]:
-        """Run grasps at ``offsets`` (n, 6), in order."""
+    def run(self, offsets: np.ndarray, shake: ShakeMode = "if_stable",
+            progress: str | None = None) -> list[GraspResult]:
+        """Run grasps at ``offsets`` (n, 6), in order; ``progress``: a progress bar's label."""
         jobs = [(np.asarray(o, dtype=np.float64), shake) for o in offsets]
         if self._pool is None:
-            return [_grasp(j) for j in jobs]
-        return self._pool.map(_grasp, jobs, chunksize=max(1, len(jobs) // (4 * self.workers)))
+            results: Iterator[GraspResult] = map(_grasp, jobs)
+        else:
+            results = self._pool.imap(_grasp, jobs,
+                                      chunksize=max(1, len(jobs) // (4 * self.workers)))
+        return list(tqdm(results, desc=progress, total=len(jobs), disable=progress is None,
+                         leave=False))
 
     def close(self) -> None:
         """Stop the workers (or the local simulator)."""

@@ -112,6 +112,24 @@ def test_runner_shakes_only_grasps_called_stable(bias, shaken):
     assert result.stable["m"] is (bias > 0) and result.phi["m"].shape == (3,)
 
 
+def test_runner_workers_return_each_grasp_in_order():
+    rng = np.random.default_rng(0)
+    D = rng.normal(size=(16, 20))
+    D /= np.linalg.norm(D, axis=0)
+    dim = 2 * 20 * 14 * 31
+    model = GraspModel(_CFG, D, np.zeros(dim), 1.0, np.zeros(dim),
+                       rng.normal(size=(3, dim)), np.zeros(3))
+    config = EpisodeConfig(object="box", mass=0.4, grip_force=16.0, friction=0.5)
+    offsets = rng.normal(0.0, [0.01, 0.01, 0.01, 0.17, 0.17, 1.0], (4, 6))
+    with GraspRunner(config, {"m": model}, "m") as runner:
+        alone = runner.run(offsets, "never")
+    with GraspRunner(config, {"m": model}, "m", workers=2) as runner:
+        pooled = runner.run(offsets, "never", progress="grasps")
+    first = [r.phi["m"] for r in alone]
+    assert not np.allclose(first[0], first[1])  # distinct grasps, so the order is tested
+    np.testing.assert_allclose([r.phi["m"] for r in pooled], first, rtol=1e-9, atol=1e-12)
+
+
 def test_table_from_rows(tmp_path):
     write_row({"grasps": 10, "after_0": 0.5, "after_1": 0.8, "after_2": 0.9, "after_3": 1.0,
                "combined_1": 0.85, "predictor_accuracy": 0.7}, "box", tmp_path)
