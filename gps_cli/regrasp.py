@@ -93,6 +93,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         "undo: the exact undo of each grasp's error, a privileged teacher")
     d.add_argument("--out", type=Path, default=None,
                    help="combined policy file (default POLICIES/combined.pt)")
+    d.add_argument("--transfer-data", nargs="+", default=None, metavar="OBJECT=FOLDER",
+                   help="take OBJECT's transfer grasps from DATA_ROOT/FOLDER (default: config "
+                        "distill.transfer_data)")
     e = sub.add_parser("eval", help="seed 000 Table 1 (markdown + CSV)")
     e.add_argument("--objects", nargs="+", default=["cylinder", "box", "ball", "novel"])
     e.add_argument("--grasps", type=int, default=100, help="random grasps per object")
@@ -152,9 +155,13 @@ def run(args: argparse.Namespace) -> int:
               f"{trained.seconds:.0f} s -> {args.out / (args.object + '.pt')}")
         return 0
     if args.action == "distill":
-        if args.targets is not None:
+        try:
             config = dataclasses.replace(config, distill=dataclasses.replace(
-                config.distill, targets=args.targets))
+                config.distill, targets=args.targets or config.distill.targets,
+                transfer_data=_pairs(args.transfer_data, "--transfer-data")
+                if args.transfer_data else config.distill.transfer_data))
+        except ValueError as err:  # the flags are the user's input: its message, no traceback
+            raise SystemExit(str(err)) from None
         trained = ({n: load_trained(args.policies / f"{n}.pt", config)
                     for n in config.distill.training_objects}
                    if config.distill.targets == "teachers" else {})
@@ -212,6 +219,14 @@ def run(args: argparse.Namespace) -> int:
     for key, label in _ROWS:
         print(f"| {label} | " + " | ".join(f"{100 * results[n][key]:.1f}" for n in sizes) + " |")
     return 0
+
+
+def _pairs(items: list[str], flag: str) -> dict[str, str]:
+    """``KEY=VALUE`` strings as a dict; a malformed one exits naming ``flag`` and the item."""
+    bad = [i for i in items if i.count("=") != 1 or i.startswith("=") or i.endswith("=")]
+    if bad:
+        raise SystemExit(f"{flag}: expected OBJECT=FOLDER, got {bad}")
+    return dict(i.split("=") for i in items)
 
 
 def _probe_start(config: RegraspConfig, name: str, data: GraspDataset, n: int) -> None:

@@ -110,3 +110,16 @@ def test_teacher_inputs_are_each_teachers_own_features_and_survive_a_round_trip(
     again = load_combined(tmp_path / "combined.pt", config)
     phi = {k: m.encode(failed_box)[1] for k, m in again.models().items()}
     np.testing.assert_allclose(again.correction(phi), combined.net(X[box_rows]), atol=1e-12)
+
+
+@pytest.mark.parametrize("flags, message", [
+    (["--transfer-data", "box"], r"--transfer-data: expected OBJECT=FOLDER, got \['box'\]"),
+    (["--transfer-data", "novel=big"], r"distill.transfer_data names \['novel'\]"),
+])
+def test_bad_distill_flags_exit_naming_the_flag_before_anything_is_read(tmp_path, flags,
+                                                                        message):
+    from gps_cli.main import main
+    with pytest.raises(SystemExit, match=message):
+        main(["regrasp", "distill", "--targets", "undo", "--data-root", str(tmp_path),
+              "--out", str(tmp_path / "combined.pt"), *flags])
+    assert not list(tmp_path.iterdir())
