@@ -23,7 +23,7 @@ from envs.regrasp_world import RegraspWorld, compose_adjustment
 from gps.utils.config import load_yaml
 from gps.utils.io import atomic_write_text
 from regrasp.combined import distill, load_combined, save_combined
-from regrasp.config import TARGETS, RegraspConfig
+from regrasp.config import ADJUSTMENT_AXES, TARGETS, RegraspConfig
 from regrasp.data import GraspDataset, collect, load_dataset
 from regrasp.evaluate import evaluate_object, markdown_table, read_rows, write_row
 from regrasp.model import GraspModel
@@ -93,6 +93,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         "undo: the exact undo of each grasp's error, a privileged teacher")
     d.add_argument("--out", type=Path, default=None,
                    help="combined policy file (default POLICIES/combined.pt)")
+    d.add_argument("--undo", nargs="+", default=None, choices=ADJUSTMENT_AXES,
+                   help="with --targets undo, the undo's components to fit; the others are "
+                        "zero (default: config distill.undo_components, all six)")
     d.add_argument("--transfer-data", nargs="+", default=None, metavar="OBJECT=FOLDER",
                    help="take OBJECT's transfer grasps from DATA_ROOT/FOLDER (default: config "
                         "distill.transfer_data)")
@@ -158,6 +161,7 @@ def run(args: argparse.Namespace) -> int:
         try:
             config = dataclasses.replace(config, distill=dataclasses.replace(
                 config.distill, targets=args.targets or config.distill.targets,
+                undo_components=tuple(args.undo or config.distill.undo_components),
                 transfer_data=_pairs(args.transfer_data, "--transfer-data")
                 if args.transfer_data else config.distill.transfer_data))
         except ValueError as err:  # the flags are the user's input: its message, no traceback

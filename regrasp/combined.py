@@ -20,11 +20,11 @@ import numpy as np
 import torch
 
 from gps.utils.io import atomic_torch_save
-from regrasp.config import RegraspConfig
+from regrasp.config import ADJUSTMENT_AXES, RegraspConfig
 from regrasp.data import GraspDataset, load_dataset
 from regrasp.distill import TanhNet, fit_adam, fit_lm, fit_standardized, split_transfer_set
 from regrasp.model import GraspModel
-from regrasp.probe import undo_adjustment
+from regrasp.probe import partial_undo
 from regrasp.train import TrainedObject, fitted_model
 
 __all__ = ["GENERAL", "CombinedPolicy", "distill", "load_combined", "network_inputs",
@@ -74,7 +74,8 @@ def network_inputs(phi: dict[str, np.ndarray], teachers: list[str], components: 
 
 
 def transfer_set(trained: dict[str, TrainedObject], datasets: dict[str, GraspDataset],
-                 general: GraspModel, teacher_components: int = 0, targets: str = "teachers"
+                 general: GraspModel, teacher_components: int = 0, targets: str = "teachers",
+                 undo_components: tuple[str, ...] = ADJUSTMENT_AXES
                  ) -> tuple[np.ndarray, np.ndarray]:
     """Inputs (n, 20 + t·k) and target corrections (n, 6) from every object's failed grasps.
 
@@ -85,7 +86,9 @@ def transfer_set(trained: dict[str, TrainedObject], datasets: dict[str, GraspDat
         teacher_components: k > 0: the inputs also hold every teacher's first k features.
         targets: ``teachers``: the grasp's own object's policy on its own features (seed 000
             §3.3); ``undo``: the exact undo of the grasp's error (privileged, simulation only).
+        undo_components: With ``undo``, the undo's components kept; the others are zero.
     """
+    dims = tuple(ADJUSTMENT_AXES.index(a) for a in undo_components)
     teachers = list(trained) if teacher_components else []
     X, Y = [], []
     for name, data in datasets.items():
@@ -95,7 +98,7 @@ def transfer_set(trained: dict[str, TrainedObject], datasets: dict[str, GraspDat
             phi[teacher_key(t)] = trained[t].model.encode(tactile)[1]
         X.append(network_inputs(phi, teachers, teacher_components))
         if targets == "undo":
-            Y.append(undo_adjustment(data.offset[~data.success]))
+            Y.append(partial_undo(data.offset[~data.success], dims))
         else:
             own = phi[teacher_key(name)] if teachers else trained[name].model.encode(tactile)[1]
             Y.append(trained[name].correction(own))
@@ -127,7 +130,7 @@ def distill(trained: dict[str, TrainedObject], data_root: Path, config: RegraspC
     general = fitted_model([Path(data_root) / n for n in cfg.training_objects], config,
                            Path(data_root))
     k = config.reps.components if cfg.teacher_inputs else 0
-    X, Y = transfer_set(trained, datasets, general, k, cfg.targets)
+    X, Y = transfer_set(trained, datasets, general, k, cfg.targets, cfg.undo_components)
     split = split_transfer_set(X, Y, cfg, seed=config.seed)
     report: dict[str, float] = {"examples": float(len(X)), "test": float(len(split.X_test)),
                                 "target_ms": float(np.mean(split.Y_test**2))}

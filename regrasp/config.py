@@ -8,11 +8,14 @@ from dataclasses import dataclass, field
 from envs.regrasp_world import EpisodeConfig
 from regrasp.sthmp import STHMPConfig
 
-__all__ = ["EXPLORATIONS", "TARGETS", "DistillConfig", "ObjectSettings", "REPSRunConfig",
-           "RegraspConfig"]
+__all__ = ["ADJUSTMENT_AXES", "EXPLORATIONS", "TARGETS", "DistillConfig", "ObjectSettings",
+           "REPSRunConfig", "RegraspConfig"]
 
 EXPLORATIONS = ("parameter", "action")
 """How a regrasp policy explores: in its weights (the seed's) or in its adjustment."""
+
+ADJUSTMENT_AXES = ("x", "y", "z", "roll", "pitch", "yaw")
+"""The components of a 6-D grasp adjustment, in order (hand frame)."""
 
 TARGETS = ("teachers", "undo")
 """What the combined policy's network is fitted to (:attr:`DistillConfig.targets`)."""
@@ -120,6 +123,10 @@ class DistillConfig:
     privileged teacher, as GPS's local controllers see the full state that the global policy
     does not. It measures what the student could reach with a perfect teacher; it is not the
     seed's method and needs no trained policies."""
+    undo_components: tuple[str, ...] = ADJUSTMENT_AXES
+    """With ``targets: undo``, the components of the undo that are targets; the others are
+    zero (:func:`~regrasp.probe.partial_undo`): ``[x, y, z]`` asks for no turn, which the
+    features barely read (round 10)."""
     transfer_data: dict[str, str] = field(default_factory=dict)
     """Per training object, the data set folder (under the data root) whose failed grasps
     make its part of the transfer set; an object not named here uses its training data set.
@@ -130,6 +137,10 @@ class DistillConfig:
         if self.targets not in TARGETS:
             raise ValueError(f"distill.targets must be one of {list(TARGETS)}, got "
                              f"{self.targets!r}")
+        bad = sorted(set(self.undo_components) - set(ADJUSTMENT_AXES))
+        if bad or not self.undo_components:
+            raise ValueError(f"distill.undo_components: {bad or 'none'} given; name one or "
+                             f"more of {list(ADJUSTMENT_AXES)}")
         if self.targets == "undo" and self.teacher_inputs:
             raise ValueError("distill.teacher_inputs reads the teachers' grasp models, which "
                              "distill.targets: undo does not train; set one of them only")

@@ -71,6 +71,9 @@ def test_undo_targets_are_each_failed_grasps_exact_undo_and_need_no_teacher(tmp_
     failed = np.concatenate([d.offset[~d.success] for d in data.values()])
     assert combined.report["examples"] == len(X) == len(failed)
     np.testing.assert_allclose(Y, undo_adjustment(failed))  # failed grasps only, in order
+    _, moves = transfer_set({}, data, combined.model, targets="undo", undo_components=("x", "z"))
+    np.testing.assert_allclose(moves[:, [0, 2]], Y[:, [0, 2]])
+    assert not moves[:, [1, 3, 4, 5]].any() and Y[:, [1, 3, 4, 5]].all()
     teachers = dataclasses.replace(config, distill=dataclasses.replace(fast, targets="teachers"))
     with pytest.raises(ValueError, match=r"needs the trained policies of \['cylinder', 'box'\]"):
         distill({}, tmp_path, teachers)
@@ -79,6 +82,8 @@ def test_undo_targets_are_each_failed_grasps_exact_undo_and_need_no_teacher(tmp_
 def test_distill_targets_are_checked_by_name():
     with pytest.raises(ValueError, match=r"distill.targets must be one of .*'oracle'"):
         DistillConfig(targets="oracle")
+    with pytest.raises(ValueError, match=r"distill.undo_components: \['spin'\] given"):
+        DistillConfig(undo_components=("x", "spin"))
     with pytest.raises(ValueError, match="distill.teacher_inputs reads the teachers"):
         DistillConfig(targets="undo", teacher_inputs=True)
 
