@@ -131,7 +131,10 @@ def distill(trained: dict[str, TrainedObject], data_root: Path, config: RegraspC
                            Path(data_root))
     k = config.reps.components if cfg.teacher_inputs else 0
     X, Y = transfer_set(trained, datasets, general, k, cfg.targets, cfg.undo_components)
-    split = split_transfer_set(X, Y, cfg, seed=config.seed)
+    # the undo's components left out are zero by definition: the net is not fitted to them
+    fitted = ([ADJUSTMENT_AXES.index(a) for a in cfg.undo_components] if cfg.targets == "undo"
+              else list(range(Y.shape[1])))
+    split = split_transfer_set(X, Y[:, fitted], cfg, seed=config.seed)
     report: dict[str, float] = {"examples": float(len(X)), "test": float(len(split.X_test)),
                                 "target_ms": float(np.mean(split.Y_test**2))}
     nets = {}
@@ -149,6 +152,7 @@ def distill(trained: dict[str, TrainedObject], data_root: Path, config: RegraspC
                                                   / split.Y_test.var(axis=0)))
         report[f"{name}_train_mse"] = float(np.mean((nets[name](split.X_train)
                                                      - split.Y_train)**2))
+        nets[name] = nets[name].padded(fitted, Y.shape[1])
     teachers = {n: trained[n].model for n in cfg.training_objects} if k else {}
     return CombinedPolicy(general, nets[cfg.fitter], report, teachers, k)
 

@@ -45,6 +45,12 @@ class TanhNet:
         """The network whose outputs are this one's times ``scale`` (dU,)."""
         return TanhNet(self.W1, self.b1, self.W2 * scale[:, None], self.b2 * scale)
 
+    def padded(self, rows: list[int], dU: int) -> TanhNet:
+        """The network with ``dU`` outputs: this one's at ``rows``, zero (no weights) elsewhere."""
+        W2, b2 = np.zeros((dU, self.W2.shape[1])), np.zeros(dU)
+        W2[rows], b2[rows] = self.W2, self.b2
+        return TanhNet(self.W1, self.b1, W2, b2)
+
     @property
     def size(self) -> int:
         """Number of weights (546 for 20-20-6)."""

@@ -74,6 +74,10 @@ def test_undo_targets_are_each_failed_grasps_exact_undo_and_need_no_teacher(tmp_
     _, moves = transfer_set({}, data, combined.model, targets="undo", undo_components=("x", "z"))
     np.testing.assert_allclose(moves[:, [0, 2]], Y[:, [0, 2]])
     assert not moves[:, [1, 3, 4, 5]].any() and Y[:, [1, 3, 4, 5]].all()
+    xz = distill({}, tmp_path, dataclasses.replace(config, distill=dataclasses.replace(
+        fast, undo_components=("x", "z"))))
+    out = xz.correction({GENERAL: X})
+    assert out[:, [0, 2]].std(axis=0).min() > 0 and not out[:, [1, 3, 4, 5]].any()
     teachers = dataclasses.replace(config, distill=dataclasses.replace(fast, targets="teachers"))
     with pytest.raises(ValueError, match=r"needs the trained policies of \['cylinder', 'box'\]"):
         distill({}, tmp_path, teachers)
