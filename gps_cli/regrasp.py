@@ -90,12 +90,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     d.add_argument("--data-root", type=Path, default=Path("runs/regrasp"))
     d.add_argument("--targets", choices=TARGETS, default=None,
                    help="what the network is fitted to (default: config distill.targets); "
-                        "undo: the exact undo of each grasp's error, a privileged teacher")
+                        "undo: the exact undo of each grasp's error, a privileged teacher; "
+                        "mixed: the undo's --undo components, the teachers' others")
     d.add_argument("--out", type=Path, default=None,
                    help="combined policy file (default POLICIES/combined.pt)")
     d.add_argument("--undo", nargs="+", default=None, choices=ADJUSTMENT_AXES,
-                   help="with --targets undo, the undo's components to fit; the others are "
-                        "zero (default: config distill.undo_components, all six)")
+                   help="the undo's components to fit: with --targets undo the others are "
+                        "zero, with mixed the teachers' (default: config "
+                        "distill.undo_components, all six)")
     d.add_argument("--transfer-data", nargs="+", default=None, metavar="OBJECT=FOLDER",
                    help="take OBJECT's transfer grasps from DATA_ROOT/FOLDER (default: config "
                         "distill.transfer_data)")
@@ -168,7 +170,7 @@ def run(args: argparse.Namespace) -> int:
             raise SystemExit(str(err)) from None
         trained = ({n: load_trained(args.policies / f"{n}.pt", config)
                     for n in config.distill.training_objects}
-                   if config.distill.targets == "teachers" else {})
+                   if config.distill.targets != "undo" else {})
         combined = distill(trained, args.data_root, config)
         save_combined(combined, args.out or args.policies / "combined.pt")
         print(" ".join(f"{k}={v:.4g}" for k, v in combined.report.items()))

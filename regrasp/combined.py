@@ -85,8 +85,10 @@ def transfer_set(trained: dict[str, TrainedObject], datasets: dict[str, GraspDat
         general: The general grasp model, whose 20 PCA features are the inputs.
         teacher_components: k > 0: the inputs also hold every teacher's first k features.
         targets: ``teachers``: the grasp's own object's policy on its own features (seed 000
-            §3.3); ``undo``: the exact undo of the grasp's error (privileged, simulation only).
-        undo_components: With ``undo``, the undo's components kept; the others are zero.
+            §3.3); ``undo``: the exact undo of the grasp's error (privileged, simulation
+            only); ``mixed``: the undo's ``undo_components``, the teachers' others.
+        undo_components: The undo's components kept (``undo``, ``mixed``); with ``undo``
+            the others are zero.
     """
     dims = tuple(ADJUSTMENT_AXES.index(a) for a in undo_components)
     teachers = list(trained) if teacher_components else []
@@ -97,11 +99,13 @@ def transfer_set(trained: dict[str, TrainedObject], datasets: dict[str, GraspDat
         for t in teachers:
             phi[teacher_key(t)] = trained[t].model.encode(tactile)[1]
         X.append(network_inputs(phi, teachers, teacher_components))
-        if targets == "undo":
-            Y.append(partial_undo(data.offset[~data.success], dims))
-        else:
+        y = partial_undo(data.offset[~data.success], dims)
+        if targets != "undo":
             own = phi[teacher_key(name)] if teachers else trained[name].model.encode(tactile)[1]
-            Y.append(trained[name].correction(own))
+            taught = trained[name].correction(own)
+            y = taught if targets == "teachers" else np.where(np.isin(np.arange(6), dims), y,
+                                                               taught)
+        Y.append(y)
     return np.concatenate(X), np.concatenate(Y)
 
 
@@ -123,8 +127,9 @@ def distill(trained: dict[str, TrainedObject], data_root: Path, config: RegraspC
     """
     cfg = config.distill
     missing = [n for n in cfg.training_objects if n not in trained]
-    if cfg.targets == "teachers" and missing:
-        raise ValueError(f"distill.targets: teachers needs the trained policies of {missing}")
+    if cfg.targets != "undo" and missing:
+        raise ValueError(f"distill.targets: {cfg.targets} needs the trained policies of "
+                         f"{missing}")
     datasets = {name: load_dataset(Path(data_root) / cfg.transfer_data.get(name, name))
                 for name in cfg.training_objects}
     general = fitted_model([Path(data_root) / n for n in cfg.training_objects], config,

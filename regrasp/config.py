@@ -17,7 +17,7 @@ EXPLORATIONS = ("parameter", "action")
 ADJUSTMENT_AXES = ("x", "y", "z", "roll", "pitch", "yaw")
 """The components of a 6-D grasp adjustment, in order (hand frame)."""
 
-TARGETS = ("teachers", "undo")
+TARGETS = ("teachers", "undo", "mixed")
 """What the combined policy's network is fitted to (:attr:`DistillConfig.targets`)."""
 
 
@@ -122,11 +122,14 @@ class DistillConfig:
     error (:func:`~regrasp.probe.undo_adjustment`), which only the simulator knows: a
     privileged teacher, as GPS's local controllers see the full state that the global policy
     does not. It measures what the student could reach with a perfect teacher; it is not the
-    seed's method and needs no trained policies."""
+    seed's method and needs no trained policies. ``mixed``: the undo's
+    ``undo_components``, the teachers' corrections for the others (a privileged teacher
+    where an error has one answer, a reward-trained one where several work: the box's
+    turns, round 10)."""
     undo_components: tuple[str, ...] = ADJUSTMENT_AXES
-    """With ``targets: undo``, the components of the undo that are targets; the others are
-    zero (:func:`~regrasp.probe.partial_undo`): ``[x, y, z]`` asks for no turn, which the
-    features barely read (round 10)."""
+    """The components taken from the undo: with ``targets: undo`` the others are zero
+    (:func:`~regrasp.probe.partial_undo`) and not fitted, with ``mixed`` they are the
+    teachers'; ``teachers`` ignores it."""
     transfer_data: dict[str, str] = field(default_factory=dict)
     """Per training object, the data set folder (under the data root) whose failed grasps
     make its part of the transfer set; an object not named here uses its training data set.

@@ -56,7 +56,7 @@ def test_transfer_data_for_an_object_not_distilled_is_refused_by_name():
         DistillConfig(transfer_data={"novel": "novel-big"})
 
 
-def test_undo_targets_are_each_failed_grasps_exact_undo_and_need_no_teacher(tmp_path):
+def test_undo_targets_are_the_exact_undo_and_mixed_ones_keep_the_teachers_others(tmp_path):
     rng = np.random.default_rng(3)
     data = {}
     for name, seed in (("cylinder", 0), ("box", 2)):
@@ -81,6 +81,17 @@ def test_undo_targets_are_each_failed_grasps_exact_undo_and_need_no_teacher(tmp_
     teachers = dataclasses.replace(config, distill=dataclasses.replace(fast, targets="teachers"))
     with pytest.raises(ValueError, match=r"needs the trained policies of \['cylinder', 'box'\]"):
         distill({}, tmp_path, teachers)
+    # mixed: the undo's translations, each object's own teacher's turns
+    trained = {n: TrainedObject(n, combined.model, LinearRegraspPolicy(
+        rng.normal(0, 0.1, 30), np.eye(6) * 1e-6, "action"), [], 0.0) for n in data}
+    _, mixed = transfer_set(trained, data, combined.model, targets="mixed",
+                            undo_components=("x", "y", "z"))
+    box = slice(int((~data["cylinder"].success).sum()), None)
+    taught = trained["box"].correction(combined.model.encode(
+        data["box"].tactile[~data["box"].success])[1])
+    np.testing.assert_allclose(mixed[:, :3], Y[:, :3])
+    np.testing.assert_allclose(mixed[box, 3:], taught[:, 3:])
+    assert not np.allclose(taught[:, 3:], Y[box, 3:])
 
 
 def test_distill_targets_are_checked_by_name():
