@@ -170,7 +170,7 @@ def run(args: argparse.Namespace) -> int:
             raise SystemExit(str(err)) from None
         trained = ({n: load_trained(args.policies / f"{n}.pt", config)
                     for n in config.distill.training_objects}
-                   if config.distill.targets != "undo" else {})
+                   if config.distill.uses_teachers else {})
         combined = distill(trained, args.data_root, config)
         save_combined(combined, args.out or args.policies / "combined.pt")
         print(" ".join(f"{k}={v:.4g}" for k, v in combined.report.items()))

@@ -20,11 +20,11 @@ import numpy as np
 import torch
 
 from gps.utils.io import atomic_torch_save
-from regrasp.config import ADJUSTMENT_AXES, RegraspConfig
+from regrasp.config import RegraspConfig
 from regrasp.data import GraspDataset, load_dataset
 from regrasp.distill import TanhNet, fit_adam, fit_lm, fit_standardized, split_transfer_set
 from regrasp.model import GraspModel
-from regrasp.probe import partial_undo
+from regrasp.probe import partial_undo, undo_adjustment
 from regrasp.train import TrainedObject, fitted_model
 
 __all__ = ["GENERAL", "CombinedPolicy", "distill", "load_combined", "network_inputs",
@@ -75,7 +75,7 @@ def network_inputs(phi: dict[str, np.ndarray], teachers: list[str], components: 
 
 def transfer_set(trained: dict[str, TrainedObject], datasets: dict[str, GraspDataset],
                  general: GraspModel, teacher_components: int = 0, targets: str = "teachers",
-                 undo_components: tuple[str, ...] = ADJUSTMENT_AXES
+                 undo_dims: tuple[int, ...] = (0, 1, 2, 3, 4, 5)
                  ) -> tuple[np.ndarray, np.ndarray]:
     """Inputs (n, 20 + t·k) and target corrections (n, 6) from every object's failed grasps.
 
@@ -86,26 +86,28 @@ def transfer_set(trained: dict[str, TrainedObject], datasets: dict[str, GraspDat
         teacher_components: k > 0: the inputs also hold every teacher's first k features.
         targets: ``teachers``: the grasp's own object's policy on its own features (seed 000
             §3.3); ``undo``: the exact undo of the grasp's error (privileged, simulation
-            only); ``mixed``: the undo's ``undo_components``, the teachers' others.
-        undo_components: The undo's components kept (``undo``, ``mixed``); with ``undo``
-            the others are zero.
+            only); ``mixed``: the undo's ``undo_dims``, the teachers' others.
+        undo_dims: Indices of the undo's components kept (``undo``, ``mixed``); with
+            ``undo`` the others are zero.
     """
-    dims = tuple(ADJUSTMENT_AXES.index(a) for a in undo_components)
     teachers = list(trained) if teacher_components else []
     X, Y = [], []
     for name, data in datasets.items():
-        tactile = data.tactile[~data.success]
+        failed = ~data.success
+        tactile = data.tactile[failed]
         phi = {GENERAL: general.encode(tactile)[1]}
         for t in teachers:
             phi[teacher_key(t)] = trained[t].model.encode(tactile)[1]
         X.append(network_inputs(phi, teachers, teacher_components))
-        y = partial_undo(data.offset[~data.success], dims)
-        if targets != "undo":
-            own = phi[teacher_key(name)] if teachers else trained[name].model.encode(tactile)[1]
-            taught = trained[name].correction(own)
-            y = taught if targets == "teachers" else np.where(np.isin(np.arange(6), dims), y,
-                                                               taught)
-        Y.append(y)
+        if targets == "undo":
+            Y.append(partial_undo(data.offset[failed], undo_dims))
+            continue
+        own = phi[teacher_key(name)] if teachers else trained[name].model.encode(tactile)[1]
+        taught = trained[name].correction(own)
+        if targets == "mixed":
+            kept = list(undo_dims)
+            taught[:, kept] = undo_adjustment(data.offset[failed])[:, kept]
+        Y.append(taught)
     return np.concatenate(X), np.concatenate(Y)
 
 
@@ -127,7 +129,7 @@ def distill(trained: dict[str, TrainedObject], data_root: Path, config: RegraspC
     """
     cfg = config.distill
     missing = [n for n in cfg.training_objects if n not in trained]
-    if cfg.targets != "undo" and missing:
+    if cfg.uses_teachers and missing:
         raise ValueError(f"distill.targets: {cfg.targets} needs the trained policies of "
                          f"{missing}")
     datasets = {name: load_dataset(Path(data_root) / cfg.transfer_data.get(name, name))
@@ -135,10 +137,9 @@ def distill(trained: dict[str, TrainedObject], data_root: Path, config: RegraspC
     general = fitted_model([Path(data_root) / n for n in cfg.training_objects], config,
                            Path(data_root))
     k = config.reps.components if cfg.teacher_inputs else 0
-    X, Y = transfer_set(trained, datasets, general, k, cfg.targets, cfg.undo_components)
+    X, Y = transfer_set(trained, datasets, general, k, cfg.targets, cfg.undo_dims)
     # the undo's components left out are zero by definition: the net is not fitted to them
-    fitted = ([ADJUSTMENT_AXES.index(a) for a in cfg.undo_components] if cfg.targets == "undo"
-              else list(range(Y.shape[1])))
+    fitted = list(cfg.undo_dims) if not cfg.uses_teachers else list(range(Y.shape[1]))
     split = split_transfer_set(X, Y[:, fitted], cfg, seed=config.seed)
     report: dict[str, float] = {"examples": float(len(X)), "test": float(len(split.X_test)),
                                 "target_ms": float(np.mean(split.Y_test**2))}

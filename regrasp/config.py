@@ -136,6 +136,16 @@ class DistillConfig:
     The teachers can be queried on any grasp, so a larger collection of the same object
     gives a larger transfer set at no training cost (seed 000 §3.3 had 3351 examples)."""
 
+    @property
+    def uses_teachers(self) -> bool:
+        """Whether the targets need the trained linear policies (all but ``undo``)."""
+        return self.targets != "undo"
+
+    @property
+    def undo_dims(self) -> tuple[int, ...]:
+        """Indices of ``undo_components`` in the 6-D adjustment."""
+        return tuple(ADJUSTMENT_AXES.index(a) for a in self.undo_components)
+
     def __post_init__(self) -> None:
         if self.targets not in TARGETS:
             raise ValueError(f"distill.targets must be one of {list(TARGETS)}, got "
@@ -144,7 +154,7 @@ class DistillConfig:
         if bad or not self.undo_components:
             raise ValueError(f"distill.undo_components: {bad or 'none'} given; name one or "
                              f"more of {list(ADJUSTMENT_AXES)}")
-        if self.targets == "undo" and self.teacher_inputs:
+        if not self.uses_teachers and self.teacher_inputs:
             raise ValueError("distill.teacher_inputs reads the teachers' grasp models, which "
                              "distill.targets: undo does not train; set one of them only")
         unknown = sorted(set(self.transfer_data) - set(self.training_objects))

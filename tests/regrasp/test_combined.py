@@ -71,7 +71,7 @@ def test_undo_targets_are_the_exact_undo_and_mixed_ones_keep_the_teachers_others
     failed = np.concatenate([d.offset[~d.success] for d in data.values()])
     assert combined.report["examples"] == len(X) == len(failed)
     np.testing.assert_allclose(Y, undo_adjustment(failed))  # failed grasps only, in order
-    _, moves = transfer_set({}, data, combined.model, targets="undo", undo_components=("x", "z"))
+    _, moves = transfer_set({}, data, combined.model, targets="undo", undo_dims=(0, 2))
     np.testing.assert_allclose(moves[:, [0, 2]], Y[:, [0, 2]])
     assert not moves[:, [1, 3, 4, 5]].any() and Y[:, [1, 3, 4, 5]].all()
     xz = distill({}, tmp_path, dataclasses.replace(config, distill=dataclasses.replace(
@@ -85,7 +85,7 @@ def test_undo_targets_are_the_exact_undo_and_mixed_ones_keep_the_teachers_others
     trained = {n: TrainedObject(n, combined.model, LinearRegraspPolicy(
         rng.normal(0, 0.1, 30), np.eye(6) * 1e-6, "action"), [], 0.0) for n in data}
     _, mixed = transfer_set(trained, data, combined.model, targets="mixed",
-                            undo_components=("x", "y", "z"))
+                            undo_dims=(0, 1, 2))
     box = slice(int((~data["cylinder"].success).sum()), None)
     taught = trained["box"].correction(combined.model.encode(
         data["box"].tactile[~data["box"].success])[1])
