@@ -4,6 +4,7 @@ Subcommands:
     collect    random grasps of one object into a chunked, resumable data set folder
     predictor  5-fold CV accuracy of the ST-HMP + linear SVM predictor per modality
     train      an object's grasp model and REPS regrasp policy, with its learning curve
+    search     per failed grasp, a local search around its teacher (GPS's local policies)
     distill    the combined network from the trained policies (Adam via TorchPolicyOpt, LM)
     eval       seed 000 Table 1: success after 0-3 regrasps and after 1 combined regrasp
     probe      how much of the grasp error the features carry (linear and nonlinear ceilings)
@@ -43,6 +44,7 @@ from regrasp.probe import (
     r2_score,
 )
 from regrasp.runner import GraspRunner
+from regrasp.search import search_object
 from regrasp.train import (
     fitted_model,
     load_trained,
@@ -85,13 +87,29 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     t.add_argument("--updates", type=int, default=None, help="REPS updates (default: config)")
     t.add_argument("--workers", type=int, default=1, help="simulator processes")
     t.add_argument("--out", type=Path, default=_POLICIES)
+    se = sub.add_parser("search", help="per failed transfer grasp, a local search around its "
+                        "prior correction, paid by the REPS reward (distill --targets search)")
+    se.add_argument("--policies", type=Path, default=_POLICIES)
+    se.add_argument("--data-root", type=Path, default=Path("runs/regrasp"))
+    se.add_argument("--objects", nargs="+", default=None,
+                    help="training objects to search (default: config distill.training_objects)")
+    se.add_argument("--prior", type=Path, default=None,
+                    help="a combined policy file whose corrections are the priors (MDGPS's "
+                         "step around the global policy); default: each object's teacher")
+    se.add_argument("--search-data", default=None,
+                    help="result folder under DATA_ROOT (default: config distill.search_data)")
+    se.add_argument("--workers", type=int, default=1, help="simulator processes")
     d = sub.add_parser("distill", help="the combined policy from the trained linear ones")
     d.add_argument("--policies", type=Path, default=_POLICIES)
     d.add_argument("--data-root", type=Path, default=Path("runs/regrasp"))
     d.add_argument("--targets", choices=TARGETS, default=None,
                    help="what the network is fitted to (default: config distill.targets); "
                         "undo: the exact undo of each grasp's error, a privileged teacher; "
-                        "mixed: the undo's --undo components, the teachers' others")
+                        "mixed: the undo's --undo components, the teachers' others; "
+                        "search: the results of `gps regrasp search`")
+    d.add_argument("--search-data", default=None,
+                   help="with --targets search: the folder under DATA_ROOT (default: config "
+                        "distill.search_data)")
     d.add_argument("--out", type=Path, default=None,
                    help="combined policy file (default POLICIES/combined.pt)")
     d.add_argument("--undo", nargs="+", default=None, choices=ADJUSTMENT_AXES,
@@ -165,7 +183,8 @@ def run(args: argparse.Namespace) -> int:
                 config.distill, targets=args.targets or config.distill.targets,
                 undo_components=tuple(args.undo or config.distill.undo_components),
                 transfer_data=_pairs(args.transfer_data, "--transfer-data")
-                if args.transfer_data else config.distill.transfer_data))
+                if args.transfer_data else config.distill.transfer_data,
+                search_data=args.search_data or config.distill.search_data))
         except ValueError as err:  # the flags are the user's input: its message, no traceback
             raise SystemExit(str(err)) from None
         trained = ({n: load_trained(args.policies / f"{n}.pt", config)
@@ -199,6 +218,8 @@ def run(args: argparse.Namespace) -> int:
         return 0
     if args.action == "probe":
         return _probe(args, config)
+    if args.action == "search":
+        return _search(args, config)
     if args.action == "collect":
         out = args.out or Path("runs/regrasp") / args.object
         collect(config.episode_for(args.object), args.grasps, out, seed=args.seed,
@@ -233,6 +254,39 @@ def _pairs(items: list[str], flag: str) -> dict[str, str]:
     if bad:
         raise SystemExit(f"{flag}: expected OBJECT=FOLDER, got {bad}")
     return dict(i.split("=") for i in items)
+
+
+def _search(args: argparse.Namespace, config: RegraspConfig) -> int:
+    """Search every training object's failed transfer grasps; print what the search found."""
+    cfg = config.distill
+    names = args.objects or list(cfg.training_objects)
+    unknown = sorted(set(names) - set(cfg.training_objects))
+    if unknown:
+        raise SystemExit(f"--objects: {unknown} are not in distill.training_objects "
+                         f"{list(cfg.training_objects)}")
+    general = fitted_model([args.data_root / n for n in cfg.training_objects], config,
+                           args.data_root)
+    combined = load_combined(args.prior, config) if args.prior else None
+    print("| object | failed grasps | prior held | best try held | mean reward: prior | "
+          "target |\n|---|---|---|---|---|---|")
+    for name in names:
+        data = load_dataset(args.data_root / cfg.transfer_data.get(name, name))
+        tactile = data.tactile[~data.success]
+        if combined is not None:
+            prior = combined.correction({m: model.encode(tactile)[1]
+                                         for m, model in combined.models().items()})
+        else:
+            teacher = load_trained(args.policies / f"{name}.pt", config)
+            prior = teacher.correction(teacher.model.encode(tactile)[1])
+        result = search_object(name, data.offset[~data.success], prior, general, config,
+                               args.data_root / (args.search_data or cfg.search_data) / name,
+                               f"combined:{args.prior}" if combined else "teachers",
+                               args.workers)
+        best = result.reward.max(axis=1)
+        print(f"| {name} | {len(best)} | {100 * np.mean(result.reward[:, 0] == 1):.1f} % | "
+              f"{100 * np.mean(best == 1):.1f} % | {result.reward[:, 0].mean():.3f} | "
+              f"{best.mean():.3f} |", flush=True)
+    return 0
 
 
 def _probe_start(config: RegraspConfig, name: str, data: GraspDataset, n: int) -> None:

@@ -6,7 +6,8 @@ included. The transfer set (seed 000 §3.3) takes each training object's failed 
 training data set, or of the larger collection ``distill.transfer_data`` names): the input is
 their general 20-D PCA features, the target the object's linear policy's correction (its mean
 weights on its own 5 PCA features), or with ``distill.targets: undo`` the exact undo of the
-grasp's error that only the simulator knows (a privileged teacher, not the seed's).
+grasp's error that only the simulator knows (a privileged teacher, not the seed's), or with
+``search`` each grasp's own local search around its teacher (:mod:`regrasp.search`).
 """
 
 from __future__ import annotations
@@ -25,6 +26,7 @@ from regrasp.data import GraspDataset, load_dataset
 from regrasp.distill import TanhNet, fit_adam, fit_lm, fit_standardized, split_transfer_set
 from regrasp.model import GraspModel
 from regrasp.probe import partial_undo, undo_adjustment
+from regrasp.search import load_search, search_targets
 from regrasp.train import TrainedObject, fitted_model
 
 __all__ = ["GENERAL", "CombinedPolicy", "distill", "load_combined", "network_inputs",
@@ -75,20 +77,25 @@ def network_inputs(phi: dict[str, np.ndarray], teachers: list[str], components: 
 
 def transfer_set(trained: dict[str, TrainedObject], datasets: dict[str, GraspDataset],
                  general: GraspModel, teacher_components: int = 0, targets: str = "teachers",
-                 undo_dims: tuple[int, ...] = (0, 1, 2, 3, 4, 5)
+                 undo_dims: tuple[int, ...] = (0, 1, 2, 3, 4, 5),
+                 searched: dict[str, np.ndarray] | None = None
                  ) -> tuple[np.ndarray, np.ndarray]:
     """Inputs (n, 20 + t·k) and target corrections (n, 6) from every object's failed grasps.
 
     Args:
-        trained: The teachers by object; unused (may be empty) with ``targets="undo"``.
+        trained: The teachers by object; unused (may be empty) with ``targets="undo"`` or
+            ``"search"`` (and no ``teacher_components``).
         datasets: Per training object, the data set whose failed grasps are the examples.
         general: The general grasp model, whose 20 PCA features are the inputs.
         teacher_components: k > 0: the inputs also hold every teacher's first k features.
         targets: ``teachers``: the grasp's own object's policy on its own features (seed 000
             §3.3); ``undo``: the exact undo of the grasp's error (privileged, simulation
-            only); ``mixed``: the undo's ``undo_dims``, the teachers' others.
+            only); ``mixed``: the undo's ``undo_dims``, the teachers' others; ``search``:
+            ``searched``.
         undo_dims: Indices of the undo's components kept (``undo``, ``mixed``); with
             ``undo`` the others are zero.
+        searched: Per object, its failed grasps' local-search targets (n, 6), in order
+            (:func:`~regrasp.search.search_targets`; ``targets="search"``).
     """
     teachers = list(trained) if teacher_components else []
     X, Y = [], []
@@ -101,6 +108,10 @@ def transfer_set(trained: dict[str, TrainedObject], datasets: dict[str, GraspDat
         X.append(network_inputs(phi, teachers, teacher_components))
         if targets == "undo":
             Y.append(partial_undo(data.offset[failed], undo_dims))
+            continue
+        if targets == "search":
+            assert searched is not None, "targets='search' needs the searched targets"
+            Y.append(searched[name])
             continue
         own = phi[teacher_key(name)] if teachers else trained[name].model.encode(tactile)[1]
         taught = trained[name].correction(own)
@@ -117,7 +128,7 @@ def distill(trained: dict[str, TrainedObject], data_root: Path, config: RegraspC
 
     Args:
         trained: Every ``config.distill.training_objects``' teacher; may be empty with
-            ``distill.targets: undo``.
+            ``distill.targets: undo`` or ``search``.
         data_root: Folder of the objects' data sets.
         config: Run config (``distill`` above all).
 
@@ -137,9 +148,12 @@ def distill(trained: dict[str, TrainedObject], data_root: Path, config: RegraspC
     general = fitted_model([Path(data_root) / n for n in cfg.training_objects], config,
                            Path(data_root))
     k = config.reps.components if cfg.teacher_inputs else 0
-    X, Y = transfer_set(trained, datasets, general, k, cfg.targets, cfg.undo_dims)
+    searched = ({n: search_targets(load_search(Path(data_root) / cfg.search_data / n,
+                                               d.offset[~d.success]), config.search.std)
+                 for n, d in datasets.items()} if cfg.targets == "search" else None)
+    X, Y = transfer_set(trained, datasets, general, k, cfg.targets, cfg.undo_dims, searched)
     # the undo's components left out are zero by definition: the net is not fitted to them
-    fitted = list(cfg.undo_dims) if not cfg.uses_teachers else list(range(Y.shape[1]))
+    fitted = list(cfg.undo_dims) if cfg.targets == "undo" else list(range(Y.shape[1]))
     split = split_transfer_set(X, Y[:, fitted], cfg, seed=config.seed)
     report: dict[str, float] = {"examples": float(len(X)), "test": float(len(split.X_test)),
                                 "target_ms": float(np.mean(split.Y_test**2))}

@@ -9,7 +9,7 @@ from envs.regrasp_world import EpisodeConfig
 from regrasp.sthmp import STHMPConfig
 
 __all__ = ["ADJUSTMENT_AXES", "EXPLORATIONS", "TARGETS", "DistillConfig", "ObjectSettings",
-           "REPSRunConfig", "RegraspConfig"]
+           "REPSRunConfig", "RegraspConfig", "SearchConfig"]
 
 EXPLORATIONS = ("parameter", "action")
 """How a regrasp policy explores: in its weights (the seed's) or in its adjustment."""
@@ -17,7 +17,7 @@ EXPLORATIONS = ("parameter", "action")
 ADJUSTMENT_AXES = ("x", "y", "z", "roll", "pitch", "yaw")
 """The components of a 6-D grasp adjustment, in order (hand frame)."""
 
-TARGETS = ("teachers", "undo", "mixed")
+TARGETS = ("teachers", "undo", "mixed", "search")
 """What the combined policy's network is fitted to (:attr:`DistillConfig.targets`)."""
 
 
@@ -125,7 +125,9 @@ class DistillConfig:
     seed's method and needs no trained policies. ``mixed``: the undo's
     ``undo_components``, the teachers' corrections for the others (a privileged teacher
     where an error has one answer, a reward-trained one where several work: the box's
-    turns, round 10)."""
+    turns, round 10). ``search``: each failed grasp's own local search around its teacher
+    (``gps regrasp search``, :mod:`regrasp.search`), paid by the REPS reward in the
+    simulator: GPS's per-condition local policies, read from ``search_data``."""
     undo_components: tuple[str, ...] = ADJUSTMENT_AXES
     """The components taken from the undo: with ``targets: undo`` the others are zero
     (:func:`~regrasp.probe.partial_undo`) and not fitted, with ``mixed`` they are the
@@ -135,11 +137,14 @@ class DistillConfig:
     make its part of the transfer set; an object not named here uses its training data set.
     The teachers can be queried on any grasp, so a larger collection of the same object
     gives a larger transfer set at no training cost (seed 000 §3.3 had 3351 examples)."""
+    search_data: str = "search"
+    """Folder (under the data root) of ``gps regrasp search``'s results, one sub-folder per
+    training object (``targets: search``)."""
 
     @property
     def uses_teachers(self) -> bool:
-        """Whether the targets need the trained linear policies (all but ``undo``)."""
-        return self.targets != "undo"
+        """Whether distilling reads the trained linear policies: ``teachers``, ``mixed``."""
+        return self.targets in ("teachers", "mixed")
 
     @property
     def undo_dims(self) -> tuple[int, ...]:
@@ -156,11 +161,34 @@ class DistillConfig:
                              f"more of {list(ADJUSTMENT_AXES)}")
         if not self.uses_teachers and self.teacher_inputs:
             raise ValueError("distill.teacher_inputs reads the teachers' grasp models, which "
-                             "distill.targets: undo does not train; set one of them only")
+                             f"distill.targets: {self.targets} does not load; set one of them "
+                             "only")
         unknown = sorted(set(self.transfer_data) - set(self.training_objects))
         if unknown:
             raise ValueError(f"distill.transfer_data names {unknown}, which are not in "
                              f"distill.training_objects {list(self.training_objects)}")
+
+
+@dataclass(frozen=True)
+class SearchConfig:
+    """Per-grasp local search around a prior correction (``gps regrasp search``)."""
+
+    samples: int = 8
+    """Adjustments tried per failed grasp: the prior itself and ``samples - 1`` around it."""
+    std: tuple[float, ...] = (0.0067, 0.0067, 0.0045, 0.067, 0.067, 0.335)
+    """Std of the Gaussian around the prior (x, y, z m; roll, pitch, yaw rad): REPS's initial
+    exploration, √5 · ``reps.init_std``, where the teachers' learned ones have shrunk to 1-3 mm."""
+    chunk: int = 20
+    """Failed grasps per result file (the unit a killed search resumes from)."""
+
+    def __post_init__(self) -> None:
+        if self.samples < 1:
+            raise ValueError(f"search.samples must be >= 1 (the prior), got {self.samples}")
+        if len(self.std) != len(ADJUSTMENT_AXES) or min(self.std) < 0:
+            raise ValueError(f"search.std must be 6 values >= 0 ({list(ADJUSTMENT_AXES)}), "
+                             f"got {list(self.std)}")
+        if self.chunk < 1:
+            raise ValueError(f"search.chunk must be >= 1, got {self.chunk}")
 
 
 @dataclass(frozen=True)
@@ -183,6 +211,8 @@ class RegraspConfig:
     """Policy search."""
     distill: DistillConfig = field(default_factory=DistillConfig)
     """Distillation into the combined policy."""
+    search: SearchConfig = field(default_factory=SearchConfig)
+    """Per-grasp local search (``distill.targets: search``)."""
     seed: int = 0
     """Seed of dictionary learning, CV splits and policy sampling."""
 

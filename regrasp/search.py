@@ -1,0 +1,164 @@
+"""Reward-driven per-grasp teachers: a local search around a prior correction (the GPS step).
+
+GPS trains one local policy per condition, where the simulator can be reset, and distils
+them into the global policy. Here each failed grasp of the transfer set is a condition. Its
+local search tries ``search.samples`` adjustments, all from the same grasp: the prior itself
+(its object's linear REPS policy's correction, or a combined policy's: MDGPS's step around
+the global policy), then Gaussian samples around it. Each one is scored in the simulator with
+the REPS reward (:func:`~regrasp.policy.regrasp_reward`; the general predictor decides). The
+target (:func:`search_targets`) is the best-scoring adjustment nearest the prior, measured in
+units of ``search.std``. That trust region is deliberate: where several adjustments work (the
+box's two face pairs, round 10), the squared-error fit must not average them, so the target
+stays on the side the prior, and so the features, already point to. The search never reads
+the grasp's error; it only re-runs the grasp.
+
+Format (a folder per object): ``meta.json`` (object, prior, seed, samples, std, chunk size,
+number of failed grasps) and ``chunk-<i>.npz`` of ``search.chunk`` failed grasps each, holding
+``offset`` (n, 6), the failed grasps in the transfer data set's order; ``candidates``
+(n, S, 6), the adjustments, the prior first; and ``reward`` (n, S). Chunk ``i`` is a function
+of ``(seed, object, i)`` and the prior alone, each chunk is written atomically, and existing
+chunks are kept, so a killed search resumes.
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import zlib
+from pathlib import Path
+from typing import NamedTuple
+
+import numpy as np
+from tqdm import tqdm
+
+from envs.regrasp_world import compose_adjustment
+from gps.utils.io import atomic_write_bytes, atomic_write_text
+from regrasp.config import RegraspConfig, SearchConfig
+from regrasp.model import GraspModel
+from regrasp.policy import GraspOutcome, regrasp_reward
+from regrasp.runner import GraspRunner
+
+__all__ = ["SearchResult", "load_search", "search_object", "search_targets"]
+
+_DECIDER = "general"
+"""Name under which the runner holds the general grasp model (whose verdict is paid)."""
+
+
+class SearchResult(NamedTuple):
+    """Every failed grasp's tried adjustments and their rewards, in the data set's order."""
+
+    offset: np.ndarray
+    """(n, 6) the failed grasps."""
+    candidates: np.ndarray
+    """(n, S, 6) adjustments tried; ``candidates[:, 0]`` is the prior."""
+    reward: np.ndarray
+    """(n, S) REPS reward of each."""
+
+
+def search_targets(result: SearchResult, std: tuple[float, ...]) -> np.ndarray:
+    """Per grasp, the adjustment (n, 6) of highest reward nearest the prior.
+
+    Nearest is the Euclidean distance in units of ``std`` (a component of std 0 is not
+    searched and not measured). Where nothing beat the prior, or every try scored 0, the
+    target is the prior.
+    """
+    scale = np.where(np.asarray(std) > 0, np.asarray(std), 1.0)
+    gap = np.linalg.norm((result.candidates - result.candidates[:, :1]) / scale, axis=2)
+    best = result.reward == result.reward.max(axis=1, keepdims=True)
+    pick = np.argmin(np.where(best, gap, np.inf), axis=1)
+    return result.candidates[np.arange(len(pick)), pick]
+
+
+def _meta(name: str, prior: str, n: int, config: RegraspConfig) -> dict[str, object]:
+    s = config.search
+    return {"object": name, "prior": prior, "seed": config.seed, "samples": s.samples,
+            "std": list(s.std), "chunk": s.chunk, "grasps": n}
+
+
+def _candidates(prior: np.ndarray, search: SearchConfig, seed: int, name: str, index: int
+                ) -> np.ndarray:
+    """Chunk ``index``'s adjustments (n, S, 6): each prior, then S - 1 Gaussian samples."""
+    rng = np.random.default_rng([seed, 4, zlib.crc32(name.encode()), index])
+    noise = rng.normal(0.0, search.std, (len(prior), search.samples - 1, 6))
+    return np.concatenate([prior[:, None], prior[:, None] + noise], axis=1)
+
+
+def search_object(name: str, offsets: np.ndarray, prior: np.ndarray, general: GraspModel,
+                  config: RegraspConfig, out: Path, prior_label: str = "teachers",
+                  workers: int = 1) -> SearchResult:
+    """Run (or resume) the local search of every failed grasp of object ``name``.
+
+    Args:
+        name: Object (its episode config comes from ``config``).
+        offsets: (n, 6) the failed grasps, in the transfer data set's order.
+        prior: (n, 6) each grasp's prior correction.
+        general: The general grasp model, whose stability verdict the reward reads.
+        config: Run config (``search`` above all, ``seed``).
+        out: The object's result folder.
+        prior_label: What the prior is, kept in ``meta.json`` (a resume must share it).
+        workers: Simulator processes.
+
+    Raises:
+        ValueError: ``offsets`` and ``prior`` differ in length, or ``out`` holds another
+            search (``meta.json`` differs).
+    """
+    if len(offsets) != len(prior):
+        raise ValueError(f"{name}: {len(offsets)} failed grasps but {len(prior)} priors")
+    out = Path(out)
+    meta = _meta(name, prior_label, len(offsets), config)
+    meta_path = out / "meta.json"
+    if meta_path.is_file():
+        if json.loads(meta_path.read_text()) != meta:
+            raise ValueError(f"{out} holds a different search (meta.json differs from "
+                             f"{meta}); use another folder")
+    else:
+        atomic_write_text(meta_path, json.dumps(meta, indent=1))
+    size = config.search.chunk
+    todo = [i for i in range(-(-len(offsets) // size))
+            if not (out / f"chunk-{i:05d}.npz").is_file()]
+    left = sum(min(size, len(offsets) - i * size) for i in todo)
+    bar = tqdm(total=len(offsets), initial=len(offsets) - left, unit="grasp",
+               desc=f"search {name}")
+    with GraspRunner(config.episode_for(name), {_DECIDER: general}, _DECIDER, workers) as runner:
+        for i in todo:
+            part = slice(i * size, (i + 1) * size)
+            cand = _candidates(prior[part], config.search, config.seed, name, i)
+            moved = compose_adjustment(np.repeat(offsets[part], cand.shape[1], axis=0),
+                                       cand.reshape(-1, 6))
+            reward = np.array([regrasp_reward(GraspOutcome(r.phi[_DECIDER], r.stable[_DECIDER],
+                                                           r.held))
+                               for r in runner.run(moved, "if_stable")])
+            buf = io.BytesIO()
+            np.savez(buf, offset=offsets[part], candidates=cand,
+                     reward=reward.reshape(cand.shape[:2]))
+            atomic_write_bytes(out / f"chunk-{i:05d}.npz", buf.getvalue())
+            bar.update(len(cand))
+    bar.close()
+    return load_search(out, offsets)
+
+
+def load_search(folder: Path, offsets: np.ndarray) -> SearchResult:
+    """Read a search folder and check it covers exactly the failed grasps ``offsets`` (n, 6).
+
+    Raises:
+        FileNotFoundError: No ``meta.json`` in ``folder``.
+        ValueError: Chunks are missing, or the grasps are not ``offsets`` (another data set).
+    """
+    folder = Path(folder)
+    if not (folder / "meta.json").is_file():
+        raise FileNotFoundError(f"no search in {folder}: run `gps regrasp search` first")
+    meta = json.loads((folder / "meta.json").read_text())
+    n_chunks = -(-int(meta["grasps"]) // int(meta["chunk"]))
+    missing = [i for i in range(n_chunks) if not (folder / f"chunk-{i:05d}.npz").is_file()]
+    if missing:
+        raise ValueError(f"{folder}: chunks {missing} missing; run `gps regrasp search` again "
+                         "to finish it")
+    parts = []
+    for i in range(n_chunks):
+        with np.load(folder / f"chunk-{i:05d}.npz") as z:
+            parts.append(SearchResult(*(z[k] for k in SearchResult._fields)))
+    result = SearchResult(*(np.concatenate(a) for a in zip(*parts, strict=True)))
+    if result.offset.shape != np.shape(offsets) or not np.allclose(result.offset, offsets):
+        raise ValueError(f"{folder} searched other grasps than the transfer data set's "
+                         f"{len(offsets)} failed ones; search again into an empty folder")
+    return result
