@@ -168,14 +168,14 @@ def run(args: argparse.Namespace) -> int:
         if args.updates is not None:
             config = dataclasses.replace(config, reps=dataclasses.replace(config.reps,
                                                                           updates=args.updates))
-        trained = train_object(args.object, config, args.data or Path("runs/regrasp") /
+        learned = train_object(args.object, config, args.data or Path("runs/regrasp") /
                                args.object, grasps=args.grasps, workers=args.workers,
                                checkpoint_path=args.out / f"{args.object}.reps.pt")
-        save_trained(trained, args.out / f"{args.object}.pt", config)
-        plot_curve(trained.curve, args.object, args.out / f"{args.object}-curve.png",
+        save_trained(learned, args.out / f"{args.object}.pt", config)
+        plot_curve(learned.curve, args.object, args.out / f"{args.object}-curve.png",
                    config.reps.samples_per_update)
-        print(f"{args.object}: rewards {[round(r, 3) for r in trained.curve]}, "
-              f"{trained.seconds:.0f} s -> {args.out / (args.object + '.pt')}")
+        print(f"{args.object}: rewards {[round(r, 3) for r in learned.curve]}, "
+              f"{learned.seconds:.0f} s -> {args.out / (args.object + '.pt')}")
         return 0
     if args.action == "distill":
         try:
@@ -345,14 +345,13 @@ def _probe(args: argparse.Namespace, config: RegraspConfig) -> int:
                                                         partial_undo(offsets[:n], dims)), "always")
                 print(f"| {label} | {100 * np.mean([r.held for r in results]):.0f} % |")
     if args.ceiling:
-        _probe_ceiling(args, config, model, data, phi)
+        _probe_ceiling(args, config, model, data, failed, phi)
     return 0
 
 
 def _probe_ceiling(args: argparse.Namespace, config: RegraspConfig, model: GraspModel,
-                   data: GraspDataset, phi: np.ndarray) -> None:
-    """Regrasp failed grasps with :func:`nonlinear_readout` of their error, per input set."""
-    failed = ~data.success
+                   data: GraspDataset, failed: np.ndarray, phi: np.ndarray) -> None:
+    """Regrasp the ``failed`` grasps with :func:`nonlinear_readout` of their error, per inputs."""
     offsets, n = data.offset[failed], min(args.ceiling, int(failed.sum()))
     rows = {f"tactile, {phi.shape[1]} PCA features": phi}
     if args.with_modalities:
