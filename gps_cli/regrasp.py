@@ -110,6 +110,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     d.add_argument("--search-data", default=None,
                    help="with --targets search: the folder under DATA_ROOT (default: config "
                         "distill.search_data)")
+    d.add_argument("--centre", type=Path, default=None,
+                   help="with --targets search: a combined policy file; of each grasp's tries "
+                        "paid best, fit the one nearest its correction (default: config "
+                        "distill.search_centre; none: nearest the search's prior)")
     d.add_argument("--out", type=Path, default=None,
                    help="combined policy file (default POLICIES/combined.pt)")
     d.add_argument("--undo", nargs="+", default=None, choices=ADJUSTMENT_AXES,
@@ -184,7 +188,8 @@ def run(args: argparse.Namespace) -> int:
                 undo_components=tuple(args.undo or config.distill.undo_components),
                 transfer_data=_pairs(args.transfer_data, "--transfer-data")
                 if args.transfer_data else config.distill.transfer_data,
-                search_data=args.search_data or config.distill.search_data))
+                search_data=args.search_data or config.distill.search_data,
+                search_centre=str(args.centre) if args.centre else config.distill.search_centre))
         except ValueError as err:  # the flags are the user's input: its message, no traceback
             raise SystemExit(str(err)) from None
         trained = ({n: load_trained(args.policies / f"{n}.pt", config)
@@ -273,8 +278,7 @@ def _search(args: argparse.Namespace, config: RegraspConfig) -> int:
         data = load_dataset(args.data_root / cfg.transfer_data.get(name, name))
         tactile = data.tactile[~data.success]
         if combined is not None:
-            prior = combined.correction({m: model.encode(tactile)[1]
-                                         for m, model in combined.models().items()})
+            prior = combined.correct(tactile)
         else:
             teacher = load_trained(args.policies / f"{name}.pt", config)
             prior = teacher.correction(teacher.model.encode(tactile)[1])

@@ -68,6 +68,11 @@ class CombinedPolicy:
         """Corrections (N, 6) for each model's PCA features (N, C), keyed as :meth:`models`."""
         return self.net(network_inputs(phi, list(self.teachers), self.teacher_components))
 
+    def correct(self, tactile: np.ndarray) -> np.ndarray:
+        """Corrections (N, 6) for sensing windows' tactile images (N, T, 7, 8)."""
+        return self.correction({m: model.encode(tactile)[1]
+                                for m, model in self.models().items()})
+
 
 def network_inputs(phi: dict[str, np.ndarray], teachers: list[str], components: int
                    ) -> np.ndarray:
@@ -148,9 +153,13 @@ def distill(trained: dict[str, TrainedObject], data_root: Path, config: RegraspC
     general = fitted_model([Path(data_root) / n for n in cfg.training_objects], config,
                            Path(data_root))
     k = config.reps.components if cfg.teacher_inputs else 0
-    searched = ({n: search_targets(load_search(Path(data_root) / cfg.search_data / n,
-                                               d.offset[~d.success]), config.search.std)
-                 for n, d in datasets.items()} if cfg.targets == "search" else None)
+    searched = None
+    if cfg.targets == "search":
+        centre = load_combined(Path(cfg.search_centre), config) if cfg.search_centre else None
+        searched = {n: search_targets(
+            load_search(Path(data_root) / cfg.search_data / n, d.offset[~d.success]),
+            config.search.std, centre.correct(d.tactile[~d.success]) if centre else None)
+            for n, d in datasets.items()}
     X, Y = transfer_set(trained, datasets, general, k, cfg.targets, cfg.undo_dims, searched)
     # the undo's components left out are zero by definition: the net is not fitted to them
     fitted = list(cfg.undo_dims) if cfg.targets == "undo" else list(range(Y.shape[1]))

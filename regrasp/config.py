@@ -140,6 +140,10 @@ class DistillConfig:
     search_data: str = "search"
     """Folder (under the data root) of ``gps regrasp search``'s results, one sub-folder per
     training object (``targets: search``)."""
+    search_centre: str | None = None
+    """A combined policy file whose corrections centre the choice among each grasp's tries
+    (:func:`~regrasp.search.search_targets`): MDGPS's step towards the global policy, re-using
+    the tries. None: the search's priors."""
 
     @property
     def uses_teachers(self) -> bool:
@@ -163,6 +167,9 @@ class DistillConfig:
             raise ValueError("distill.teacher_inputs reads the teachers' grasp models, which "
                              f"distill.targets: {self.targets} does not load; set one of them "
                              "only")
+        if self.search_centre and self.targets != "search":
+            raise ValueError(f"distill.search_centre centres the search's targets; it needs "
+                             f"distill.targets: search, got {self.targets!r}")
         unknown = sorted(set(self.transfer_data) - set(self.training_objects))
         if unknown:
             raise ValueError(f"distill.transfer_data names {unknown}, which are not in "

@@ -55,15 +55,19 @@ class SearchResult(NamedTuple):
     """(n, S) REPS reward of each."""
 
 
-def search_targets(result: SearchResult, std: tuple[float, ...]) -> np.ndarray:
-    """Per grasp, the adjustment (n, 6) of highest reward nearest the prior.
+def search_targets(result: SearchResult, std: tuple[float, ...],
+                   centre: np.ndarray | None = None) -> np.ndarray:
+    """Per grasp, the adjustment (n, 6) of highest reward nearest ``centre``.
 
     Nearest is the Euclidean distance in units of ``std`` (a component of std 0 is not
-    searched and not measured). Where nothing beat the prior, or every try scored 0, the
-    target is the prior.
+    searched and not measured). ``centre`` (n, 6) defaults to the prior, so where nothing beat
+    the prior, or every try scored 0, the target is the prior. A combined policy's own
+    corrections as ``centre`` re-pick, among the tries paid alike, the ones the student is
+    nearest already: MDGPS's step towards the global policy, on the same tries.
     """
+    centre = result.candidates[:, 0] if centre is None else np.asarray(centre)
     scale = np.where(np.asarray(std) > 0, np.asarray(std), 1.0)
-    gap = np.linalg.norm((result.candidates - result.candidates[:, :1]) / scale, axis=2)
+    gap = np.linalg.norm((result.candidates - centre[:, None]) / scale, axis=2)
     best = result.reward == result.reward.max(axis=1, keepdims=True)
     pick = np.argmin(np.where(best, gap, np.inf), axis=1)
     return result.candidates[np.arange(len(pick)), pick]

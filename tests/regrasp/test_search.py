@@ -30,6 +30,10 @@ def test_the_target_is_the_best_reward_nearest_the_prior_in_std_units():
                        [1.0, 1.0, 1.0, 0.0]])  # the prior holds: the prior
     target = search_targets(SearchResult(np.zeros((3, 6)), candidates, reward), std)
     np.testing.assert_array_equal(target, [near_in_std, prior + 0.01, prior])
+    # centred on a student's corrections instead: of the tries paid alike, the nearest to it
+    student = np.stack([near_in_metres, prior, near_in_std])
+    target = search_targets(SearchResult(np.zeros((3, 6)), candidates, reward), std, student)
+    np.testing.assert_array_equal(target, [near_in_metres, prior, near_in_std])
     # a 0.5 (predicted stable, dropped) beats a 0 but not a 1
     reward[0] = [0.0, 0.5, 0.0, 0.0]
     target = search_targets(SearchResult(np.zeros((3, 6)), candidates, reward), std)
@@ -111,6 +115,9 @@ def test_search_config_is_checked_by_name():
         SearchConfig(samples=0)
     with pytest.raises(ValueError, match="search.std must be 6 values"):
         SearchConfig(std=(0.01,) * 5)
+    with pytest.raises(ValueError, match="distill.search_centre .* needs distill.targets: "
+                       "search, got 'teachers'"):
+        DistillConfig(search_centre="combined.pt")
 
 
 def test_searching_an_object_that_is_not_distilled_exits_naming_it(tmp_path):
