@@ -276,13 +276,14 @@ def _search(args: argparse.Namespace, config: RegraspConfig) -> int:
           "target |\n|---|---|---|---|---|---|")
     for name in names:
         data = load_dataset(args.data_root / cfg.transfer_data.get(name, name))
-        tactile = data.tactile[~data.success]
+        failed = ~data.success
+        tactile = data.tactile[failed]
         if combined is not None:
             prior = combined.correct(tactile)
         else:
             teacher = load_trained(args.policies / f"{name}.pt", config)
             prior = teacher.correction(teacher.model.encode(tactile)[1])
-        result = search_object(name, data.offset[~data.success], prior, general, config,
+        result = search_object(name, data.offset[failed], prior, general, config,
                                args.data_root / (args.search_data or cfg.search_data) / name,
                                f"combined:{args.prior}" if combined else "teachers",
                                args.workers)
