@@ -33,4 +33,7 @@ odd_window: 1.0
 # distill.transfer_data {OBJECT: FOLDER} (more transfer grasps) and distill.teacher_inputs: true
 # (the net also reads each teacher's 5 inputs) raise the fit's test R2 0.57 -> 0.67 and leave
 # the combined policy within noise (docs/regrasp.md round 7): both left at their defaults.
+# distill.targets: search fits the results of `gps regrasp search` (per-grasp tries around
+# each teacher, paid by the REPS reward; docs/regrasp.md round 11) instead of the teachers.
+# The shipped table keeps the seed's method, the teachers.
 seed: 0
