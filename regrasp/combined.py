@@ -156,10 +156,12 @@ def distill(trained: dict[str, TrainedObject], data_root: Path, config: RegraspC
     searched = None
     if cfg.targets == "search":
         centre = load_combined(Path(cfg.search_centre), config) if cfg.search_centre else None
-        searched = {n: search_targets(
-            load_search(Path(data_root) / cfg.search_data / n, d.offset[~d.success]),
-            config.search.std, centre.correct(d.tactile[~d.success]) if centre else None)
-            for n, d in datasets.items()}
+        searched = {}
+        for name, data in datasets.items():
+            failed = ~data.success
+            searched[name] = search_targets(
+                load_search(Path(data_root) / cfg.search_data / name, data.offset[failed]),
+                config.search.std, centre.correct(data.tactile[failed]) if centre else None)
     X, Y = transfer_set(trained, datasets, general, k, cfg.targets, cfg.undo_dims, searched)
     # the undo's components left out are zero by definition: the net is not fitted to them
     fitted = list(cfg.undo_dims) if cfg.targets == "undo" else list(range(Y.shape[1]))

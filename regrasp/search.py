@@ -104,7 +104,7 @@ def search_object(name: str, offsets: np.ndarray, prior: np.ndarray, general: Gr
 
     Raises:
         ValueError: ``offsets`` and ``prior`` differ in length, or ``out`` holds another
-            search (``meta.json`` differs).
+            search (``meta.json`` differs, or a kept chunk's priors are not ``prior``'s).
     """
     if len(offsets) != len(prior):
         raise ValueError(f"{name}: {len(offsets)} failed grasps but {len(prior)} priors")
@@ -118,8 +118,16 @@ def search_object(name: str, offsets: np.ndarray, prior: np.ndarray, general: Gr
     else:
         atomic_write_text(meta_path, json.dumps(meta, indent=1))
     size = config.search.chunk
-    todo = [i for i in range(-(-len(offsets) // size))
-            if not (out / f"chunk-{i:05d}.npz").is_file()]
+    todo = []
+    for i in range(-(-len(offsets) // size)):
+        path = out / f"chunk-{i:05d}.npz"
+        if not path.is_file():
+            todo.append(i)
+            continue
+        with np.load(path) as z:  # the label cannot tell retrained teachers apart
+            if not np.allclose(z["candidates"][:, 0], prior[i * size:(i + 1) * size]):
+                raise ValueError(f"{path} was searched around other priors than these "
+                                 f"({prior_label}: retrained?); use another folder")
     left = sum(min(size, len(offsets) - i * size) for i in todo)
     bar = tqdm(total=len(offsets), initial=len(offsets) - left, unit="grasp",
                desc=f"search {name}")

@@ -71,6 +71,8 @@ def test_search_pays_real_grasps_and_resumes_only_its_own_search(tmp_path):
     other = dataclasses.replace(config, search=dataclasses.replace(config.search, samples=3))
     with pytest.raises(ValueError, match="holds a different search"):
         search_object("box", offsets, prior, general, other, tmp_path / "box")
+    with pytest.raises(ValueError, match="searched around other priors"):  # same label
+        search_object("box", offsets, prior + 0.001, general, config, tmp_path / "box")
     with pytest.raises(ValueError, match="searched other grasps"):
         load_search(tmp_path / "box", offsets[::-1])
 
