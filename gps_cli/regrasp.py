@@ -97,7 +97,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                     help="a combined policy file whose corrections are the priors (MDGPS's "
                          "step around the global policy); default: each object's teacher")
     se.add_argument("--search-data", default=None,
-                    help="result folder under DATA_ROOT (default: config distill.search_data)")
+                    help="result folder under DATA_ROOT (default: config distill.search_data "
+                         "when it names one)")
     se.add_argument("--workers", type=int, default=1, help="simulator processes")
     d = sub.add_parser("distill", help="the combined policy from the trained linear ones")
     d.add_argument("--policies", type=Path, default=_POLICIES)
@@ -107,9 +108,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         "undo: the exact undo of each grasp's error, a privileged teacher; "
                         "mixed: the undo's --undo components, the teachers' others; "
                         "search: the results of `gps regrasp search`")
-    d.add_argument("--search-data", default=None,
-                   help="with --targets search: the folder under DATA_ROOT (default: config "
-                        "distill.search_data)")
+    d.add_argument("--search-data", nargs="+", default=None,
+                   help="with --targets search: the folders under DATA_ROOT; several (searches "
+                        "of the same grasps) are fitted as one, centred on the first's prior "
+                        "(default: config distill.search_data)")
     d.add_argument("--centre", type=Path, default=None,
                    help="with --targets search: a combined policy file; of each grasp's tries "
                         "paid best, fit the one nearest its correction (default: config "
@@ -188,7 +190,7 @@ def run(args: argparse.Namespace) -> int:
                 undo_components=tuple(args.undo or config.distill.undo_components),
                 transfer_data=_pairs(args.transfer_data, "--transfer-data")
                 if args.transfer_data else config.distill.transfer_data,
-                search_data=args.search_data or config.distill.search_data,
+                search_data=tuple(args.search_data or config.distill.search_data),
                 search_centre=str(args.centre) if args.centre else config.distill.search_centre))
         except ValueError as err:  # the flags are the user's input: its message, no traceback
             raise SystemExit(str(err)) from None
@@ -269,6 +271,10 @@ def _search(args: argparse.Namespace, config: RegraspConfig) -> int:
     if unknown:
         raise SystemExit(f"--objects: {unknown} are not in distill.training_objects "
                          f"{list(cfg.training_objects)}")
+    if args.search_data is None and len(cfg.search_data) != 1:
+        raise SystemExit(f"distill.search_data names {list(cfg.search_data)}; name the folder "
+                         "to search into with --search-data")
+    folder = args.data_root / (args.search_data or cfg.search_data[0])
     general = fitted_model([args.data_root / n for n in cfg.training_objects], config,
                            args.data_root)
     combined = load_combined(args.prior, config) if args.prior else None
@@ -284,7 +290,7 @@ def _search(args: argparse.Namespace, config: RegraspConfig) -> int:
             teacher = load_trained(args.policies / f"{name}.pt", config)
             prior = teacher.correction(teacher.model.encode(tactile)[1])
         result = search_object(name, data.offset[failed], prior, general, config,
-                               args.data_root / (args.search_data or cfg.search_data) / name,
+                               folder / name,
                                f"combined:{args.prior}" if combined else "teachers",
                                args.workers)
         best = result.reward.max(axis=1)

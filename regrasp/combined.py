@@ -26,7 +26,7 @@ from regrasp.data import GraspDataset, load_dataset
 from regrasp.distill import TanhNet, fit_adam, fit_lm, fit_standardized, split_transfer_set
 from regrasp.model import GraspModel
 from regrasp.probe import partial_undo, undo_adjustment
-from regrasp.search import load_search, search_targets
+from regrasp.search import load_search, merge_searches, search_targets
 from regrasp.train import TrainedObject, fitted_model
 
 __all__ = ["GENERAL", "CombinedPolicy", "distill", "load_combined", "network_inputs",
@@ -159,9 +159,11 @@ def distill(trained: dict[str, TrainedObject], data_root: Path, config: RegraspC
         searched = {}
         for name, data in datasets.items():
             failed = ~data.success
-            searched[name] = search_targets(
-                load_search(Path(data_root) / cfg.search_data / name, data.offset[failed]),
-                config.search.std, centre.correct(data.tactile[failed]) if centre else None)
+            result = merge_searches([load_search(Path(data_root) / f / name, data.offset[failed])
+                                     for f in cfg.search_data])
+            searched[name] = search_targets(result, config.search.std,
+                                            centre.correct(data.tactile[failed]) if centre
+                                            else None)
     X, Y = transfer_set(trained, datasets, general, k, cfg.targets, cfg.undo_dims, searched)
     # the undo's components left out are zero by definition: the net is not fitted to them
     fitted = list(cfg.undo_dims) if cfg.targets == "undo" else list(range(Y.shape[1]))

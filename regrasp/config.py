@@ -137,9 +137,11 @@ class DistillConfig:
     make its part of the transfer set; an object not named here uses its training data set.
     The teachers can be queried on any grasp, so a larger collection of the same object
     gives a larger transfer set at no training cost (seed 000 §3.3 had 3351 examples)."""
-    search_data: str = "search"
-    """Folder (under the data root) of ``gps regrasp search``'s results, one sub-folder per
-    training object (``targets: search``)."""
+    search_data: tuple[str, ...] = ("search",)
+    """Folders (under the data root) of ``gps regrasp search``'s results, one sub-folder per
+    training object (``targets: search``). Several folders (searches of the same grasps,
+    e.g. MDGPS's iterations) are fitted as one: each grasp's tries side by side, centred on
+    the first folder's prior (:func:`~regrasp.search.merge_searches`)."""
     search_centre: str | None = None
     """A combined policy file whose corrections centre the choice among each grasp's tries
     (:func:`~regrasp.search.search_targets`): MDGPS's step towards the global policy, re-using
@@ -167,6 +169,8 @@ class DistillConfig:
             raise ValueError("distill.teacher_inputs reads the teachers' grasp models, which "
                              f"distill.targets: {self.targets} does not load; set one of them "
                              "only")
+        if not self.search_data:
+            raise ValueError("distill.search_data: name one or more folders of searches")
         if self.search_centre and self.targets != "search":
             raise ValueError(f"distill.search_centre centres the search's targets; it needs "
                              f"distill.targets: search, got {self.targets!r}")

@@ -38,7 +38,7 @@ from regrasp.model import GraspModel
 from regrasp.policy import GraspOutcome, regrasp_reward
 from regrasp.runner import GraspRunner
 
-__all__ = ["SearchResult", "load_search", "search_object", "search_targets"]
+__all__ = ["SearchResult", "load_search", "merge_searches", "search_object", "search_targets"]
 
 _DECIDER = "general"
 """Name under which the runner holds the general grasp model (whose verdict is paid)."""
@@ -71,6 +71,29 @@ def search_targets(result: SearchResult, std: tuple[float, ...],
     best = result.reward == result.reward.max(axis=1, keepdims=True)
     pick = np.argmin(np.where(best, gap, np.inf), axis=1)
     return result.candidates[np.arange(len(pick)), pick]
+
+
+def merge_searches(results: list[SearchResult]) -> SearchResult:
+    """The searches of the same grasps as one: each grasp's tries side by side (n, sum S, 6).
+
+    The first search's prior stays first, so :func:`search_targets` still centres on it by
+    default. This is sample reuse across MDGPS iterations: a search around the teachers and
+    one around the student they were distilled into pay the same grasps' tries alike, so
+    their union is a search of the combined size at no new simulation.
+
+    Raises:
+        ValueError: No results, or they cover different grasps.
+    """
+    if not results:
+        raise ValueError("merge_searches needs at least one search")
+    for r in results[1:]:
+        if r.offset.shape != results[0].offset.shape or not np.allclose(r.offset,
+                                                                        results[0].offset):
+            raise ValueError("the searches cover different grasps; merge searches of the "
+                             "same transfer set only")
+    return SearchResult(results[0].offset,
+                        np.concatenate([r.candidates for r in results], axis=1),
+                        np.concatenate([r.reward for r in results], axis=1))
 
 
 def _meta(name: str, prior: str, n: int, config: RegraspConfig) -> dict[str, object]:

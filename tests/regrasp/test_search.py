@@ -11,7 +11,7 @@ from regrasp.combined import distill, transfer_set
 from regrasp.config import DistillConfig, ObjectSettings, RegraspConfig, SearchConfig
 from regrasp.model import GraspModel
 from regrasp.probe import undo_adjustment
-from regrasp.search import SearchResult, load_search, search_object, search_targets
+from regrasp.search import SearchResult, load_search, merge_searches, search_object, search_targets
 from regrasp.sthmp import STHMPConfig
 
 _CFG = STHMPConfig(atoms=20, ksvd_iterations=3, training_patches=2000)
@@ -38,6 +38,25 @@ def test_the_target_is_the_best_reward_nearest_the_prior_in_std_units():
     reward[0] = [0.0, 0.5, 0.0, 0.0]
     target = search_targets(SearchResult(np.zeros((3, 6)), candidates, reward), std)
     np.testing.assert_array_equal(target[0], near_in_metres)
+
+
+def test_merged_searches_pay_every_try_and_centre_on_the_first_prior():
+    std = (0.01,) * 3 + (0.1,) * 3
+    grasps = np.zeros((2, 6))
+    teacher, student = np.zeros(6), np.full(6, 0.05)
+    first = SearchResult(grasps, np.array([[teacher, teacher + 0.2]] * 2),
+                         np.array([[0.5, 0.0], [1.0, 0.0]]))
+    second = SearchResult(grasps, np.array([[student, student + 0.01]] * 2),
+                          np.array([[0.0, 1.0], [0.0, 1.0]]))
+    merged = merge_searches([first, second])
+    assert merged.candidates.shape == (2, 4, 6)
+    np.testing.assert_array_equal(merged.candidates[:, 0], [teacher] * 2)  # first prior first
+    # grasp 0: only the second search held; grasp 1: both did, the one nearer the teacher wins
+    np.testing.assert_array_equal(search_targets(merged, std), [student + 0.01, teacher])
+    with pytest.raises(ValueError, match="cover different grasps"):
+        merge_searches([first, second._replace(offset=grasps + 0.01)])
+    with pytest.raises(ValueError, match="at least one"):
+        merge_searches([])
 
 
 def _always_stable_model(rng: np.random.Generator) -> GraspModel:
@@ -120,6 +139,8 @@ def test_search_config_is_checked_by_name():
     with pytest.raises(ValueError, match="distill.search_centre .* needs distill.targets: "
                        "search, got 'teachers'"):
         DistillConfig(search_centre="combined.pt")
+    with pytest.raises(ValueError, match="distill.search_data: name one or more"):
+        DistillConfig(search_data=())
 
 
 def test_searching_an_object_that_is_not_distilled_exits_naming_it(tmp_path):
@@ -127,3 +148,7 @@ def test_searching_an_object_that_is_not_distilled_exits_naming_it(tmp_path):
     with pytest.raises(SystemExit, match=r"--objects: \['novel'\] are not in"):
         main(["regrasp", "search", "--objects", "box", "novel", "--data-root", str(tmp_path)])
     assert not list(tmp_path.iterdir())
+    two = tmp_path / "two.yaml"
+    two.write_text("distill:\n  search_data: [search, search-2]\n")
+    with pytest.raises(SystemExit, match=r"names \['search', 'search-2'\]; name the folder"):
+        main(["regrasp", "--config", str(two), "search", "--data-root", str(tmp_path / "r")])
