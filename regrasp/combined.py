@@ -26,15 +26,12 @@ from regrasp.data import GraspDataset, load_dataset
 from regrasp.distill import TanhNet, fit_adam, fit_lm, fit_standardized, split_transfer_set
 from regrasp.model import GraspModel
 from regrasp.probe import partial_undo, undo_adjustment
+from regrasp.runner import GENERAL
 from regrasp.search import load_search, merge_searches, search_targets
 from regrasp.train import TrainedObject, fitted_model
 
 __all__ = ["GENERAL", "CombinedPolicy", "distill", "load_combined", "network_inputs",
            "save_combined", "teacher_key", "transfer_set"]
-
-
-GENERAL = "general"
-"""Name of the general grasp model's features."""
 
 
 def teacher_key(name: str) -> str:

@@ -19,7 +19,10 @@ from tqdm import tqdm
 from envs.regrasp_world import EpisodeConfig, GraspRecord, RegraspWorld
 from regrasp.model import GraspModel
 
-__all__ = ["GraspResult", "GraspRunner", "ShakeMode"]
+__all__ = ["GENERAL", "GraspResult", "GraspRunner", "ShakeMode"]
+
+GENERAL = "general"
+"""Name of the general grasp model (fitted on every training object) among a runner's models."""
 
 ShakeMode = Literal["always", "never", "if_stable"]
 

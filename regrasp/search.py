@@ -36,13 +36,9 @@ from gps.utils.io import atomic_write_bytes, atomic_write_text
 from regrasp.config import RegraspConfig, SearchConfig
 from regrasp.model import GraspModel
 from regrasp.policy import GraspOutcome, regrasp_reward
-from regrasp.runner import GraspRunner
+from regrasp.runner import GENERAL, GraspRunner
 
 __all__ = ["SearchResult", "load_search", "merge_searches", "search_object", "search_targets"]
-
-_DECIDER = "general"
-"""Name under which the runner holds the general grasp model (whose verdict is paid)."""
-
 
 class SearchResult(NamedTuple):
     """Every failed grasp's tried adjustments and their rewards, in the data set's order."""
@@ -154,13 +150,13 @@ def search_object(name: str, offsets: np.ndarray, prior: np.ndarray, general: Gr
     left = sum(min(size, len(offsets) - i * size) for i in todo)
     bar = tqdm(total=len(offsets), initial=len(offsets) - left, unit="grasp",
                desc=f"search {name}")
-    with GraspRunner(config.episode_for(name), {_DECIDER: general}, _DECIDER, workers) as runner:
+    with GraspRunner(config.episode_for(name), {GENERAL: general}, GENERAL, workers) as runner:
         for i in todo:
             part = slice(i * size, (i + 1) * size)
             cand = _candidates(prior[part], config.search, config.seed, name, i)
             moved = compose_adjustment(np.repeat(offsets[part], cand.shape[1], axis=0),
                                        cand.reshape(-1, 6))
-            reward = np.array([regrasp_reward(GraspOutcome(r.phi[_DECIDER], r.stable[_DECIDER],
+            reward = np.array([regrasp_reward(GraspOutcome(r.phi[GENERAL], r.stable[GENERAL],
                                                            r.held))
                                for r in runner.run(moved, "if_stable")])
             buf = io.BytesIO()
