@@ -135,6 +135,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     e.add_argument("--combined-only", action="store_true",
                    help="only the combined column (to compare distillations on the same "
                         "grasps; predictor acc. is then the general predictor's)")
+    e.add_argument("--seed", type=int, default=1,
+                   help="seed of the random grasps and policy samples (the shipped table: 1); "
+                        "another seed is an independent replicate: give it its own --out")
     e.add_argument("--out", type=Path, default=Path("runs/regrasp/eval"),
                    help="one CSV per object; the table covers every CSV there")
     cu = sub.add_parser("curves", help="learning curves of policy folders side by side")
@@ -207,7 +210,8 @@ def run(args: argparse.Namespace) -> int:
             path = args.policies / f"{name}.pt"
             own = (load_trained(path, config)
                    if path.is_file() and not args.combined_only else None)
-            row = evaluate_object(name, config, own, combined, args.grasps, args.workers)
+            row = evaluate_object(name, config, own, combined, args.grasps, args.workers,
+                                  args.seed)
             write_row(row, name, args.out)
         table = markdown_table(read_rows(args.out))
         atomic_write_text(args.out / "table.md", table + "\n")
