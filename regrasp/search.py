@@ -40,6 +40,7 @@ from regrasp.runner import GENERAL, GraspRunner
 
 __all__ = ["SearchResult", "load_search", "merge_searches", "search_object", "search_targets"]
 
+
 class SearchResult(NamedTuple):
     """Every failed grasp's tried adjustments and their rewards, in the data set's order."""
 
@@ -69,6 +70,11 @@ def search_targets(result: SearchResult, std: tuple[float, ...],
     return result.candidates[np.arange(len(pick)), pick]
 
 
+def _same_grasps(a: np.ndarray, b: np.ndarray) -> bool:
+    """Whether two (n, 6) grasp arrays are the same grasps, in the same order."""
+    return np.shape(a) == np.shape(b) and bool(np.allclose(a, b))
+
+
 def merge_searches(results: list[SearchResult]) -> SearchResult:
     """The searches of the same grasps as one: each grasp's tries side by side (n, sum S, 6).
 
@@ -83,8 +89,7 @@ def merge_searches(results: list[SearchResult]) -> SearchResult:
     if not results:
         raise ValueError("merge_searches needs at least one search")
     for r in results[1:]:
-        if r.offset.shape != results[0].offset.shape or not np.allclose(r.offset,
-                                                                        results[0].offset):
+        if not _same_grasps(r.offset, results[0].offset):
             raise ValueError("the searches cover different grasps; merge searches of the "
                              "same transfer set only")
     return SearchResult(results[0].offset,
@@ -189,7 +194,7 @@ def load_search(folder: Path, offsets: np.ndarray) -> SearchResult:
         with np.load(folder / f"chunk-{i:05d}.npz") as z:
             parts.append(SearchResult(*(z[k] for k in SearchResult._fields)))
     result = SearchResult(*(np.concatenate(a) for a in zip(*parts, strict=True)))
-    if result.offset.shape != np.shape(offsets) or not np.allclose(result.offset, offsets):
+    if not _same_grasps(result.offset, offsets):
         raise ValueError(f"{folder} searched other grasps than the transfer data set's "
                          f"{len(offsets)} failed ones; search again into an empty folder")
     return result
