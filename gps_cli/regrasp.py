@@ -26,7 +26,7 @@ from gps.utils.io import atomic_write_text
 from regrasp.combined import distill, load_combined, save_combined
 from regrasp.config import ADJUSTMENT_AXES, TARGETS, RegraspConfig
 from regrasp.data import GraspDataset, collect, load_dataset
-from regrasp.evaluate import evaluate_object, markdown_table, read_rows, write_row
+from regrasp.evaluate import ACTS, evaluate_object, markdown_table, read_rows, write_row
 from regrasp.model import GraspModel
 from regrasp.predictor import (
     MODALITIES,
@@ -138,6 +138,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     e.add_argument("--seed", type=int, default=1,
                    help="seed of the random grasps and policy samples (the shipped table: 1); "
                         "another seed is an independent replicate: give it its own --out")
+    e.add_argument("--act", choices=ACTS, default="sample",
+                   help="how the individual policies act: a sampled adjustment per regrasp "
+                        "(the seed's, the shipped table's) or their mean map, deterministic "
+                        "like the combined policy; give it its own --out")
     e.add_argument("--out", type=Path, default=Path("runs/regrasp/eval"),
                    help="one CSV per object; the table covers every CSV there")
     cu = sub.add_parser("curves", help="learning curves of policy folders side by side")
@@ -211,7 +215,7 @@ def run(args: argparse.Namespace) -> int:
             own = (load_trained(path, config)
                    if path.is_file() and not args.combined_only else None)
             row = evaluate_object(name, config, own, combined, args.grasps, args.workers,
-                                  args.seed)
+                                  args.seed, args.act)
             write_row(row, name, args.out)
         table = markdown_table(read_rows(args.out))
         atomic_write_text(args.out / "table.md", table + "\n")

@@ -1,10 +1,15 @@
 """Seed 000 Table 1: grasp success after 0–3 regrasps (individual) and 1 (combined).
 
 Random grasps of one object (always shaken, so every grasp's outcome is known). A grasp its
-predictor calls unstable is regrasped: the individual policy samples fresh weights for each
-of up to ``max_regrasps`` regrasps, stopping once its object's predictor calls the grasp
-stable; the deterministic combined policy regrasps once, judged by the general predictor.
-"Success after k regrasps" is the share of random grasps whose last grasp by then held.
+predictor calls unstable is regrasped: the individual policy samples a fresh adjustment for
+each of up to ``max_regrasps`` regrasps (seed 000 §3.2: "sampling the policy several times"),
+stopping once its object's predictor calls the grasp stable; the deterministic combined policy
+regrasps once, judged by the general predictor. "Success after k regrasps" is the share of
+random grasps whose last grasp by then held.
+
+With ``act="mean"`` the individual policy acts by its mean map instead, as the combined
+policy does: the learned policy without REPS's exploration noise. The seed samples; the mean
+tells what the learned map itself recovers (``docs/regrasp.md``, round 13).
 """
 
 from __future__ import annotations
@@ -19,18 +24,43 @@ from envs.regrasp_world import compose_adjustment
 from gps.utils.io import atomic_write_text
 from regrasp.combined import GENERAL, CombinedPolicy
 from regrasp.config import RegraspConfig
+from regrasp.policy import RegraspPolicy
 from regrasp.runner import GraspRunner
 from regrasp.train import TrainedObject
 
-__all__ = ["COLUMNS", "evaluate_object", "markdown_table", "read_rows", "write_row"]
+__all__ = ["ACTS", "COLUMNS", "evaluate_object", "individual_adjustments", "markdown_table",
+           "read_rows", "write_row"]
 
 COLUMNS = ("object", "grasps", "after_0", "after_1", "after_2", "after_3", "combined_1",
            "predictor_accuracy")
 
+ACTS = ("sample", "mean")
+"""How an individual policy acts in the evaluation: a sampled adjustment (the seed's) or its
+mean."""
+
+
+def _check_act(act: str) -> None:
+    if act not in ACTS:
+        raise ValueError(f"act must be one of {ACTS}, got {act!r}")
+
+
+def individual_adjustments(policy: RegraspPolicy, phi: np.ndarray, act: str,
+                           rng: np.random.Generator) -> np.ndarray:
+    """Adjustments (n, 6) of ``policy`` for features ``phi`` (n, ≥ k), one per grasp.
+
+    ``act="sample"`` draws each from the policy (``rng`` advances); ``"mean"`` is the mean
+    map, the most probable mode's for a mixture (``rng`` untouched).
+    """
+    _check_act(act)
+    phi = np.asarray(phi, dtype=np.float64).reshape(len(phi), -1)
+    if act == "mean":
+        return policy.act(phi)
+    return np.array([policy.explore(f, rng)[0] for f in phi]).reshape(-1, 6)
+
 
 def evaluate_object(name: str, config: RegraspConfig, trained: TrainedObject | None,
                     combined: CombinedPolicy, grasps: int = 100, workers: int = 1,
-                    seed: int = 1) -> dict[str, float]:
+                    seed: int = 1, act: str = "sample") -> dict[str, float]:
     """One Table 1 row; the ``after_k`` columns are NaN without an individual policy.
 
     Args:
@@ -41,7 +71,10 @@ def evaluate_object(name: str, config: RegraspConfig, trained: TrainedObject | N
         grasps: Random initial grasps.
         workers: Simulator processes.
         seed: Seed of the random grasps and of the policy samples.
+        act: ``sample`` or ``mean``, how the individual policy acts
+            (:func:`individual_adjustments`); the combined column is the same either way.
     """
+    _check_act(act)
     episode = config.episode_for(name)
     models = combined.models()
     if trained is not None:
@@ -74,10 +107,9 @@ def evaluate_object(name: str, config: RegraspConfig, trained: TrainedObject | N
             if not ids:
                 row[f"after_{r}"] = held.mean()
                 continue
-            moved = compose_adjustment(
-                np.array([chains[i][0] for i in ids]),
-                np.array([trained.policy.explore(chains[i][1].phi["own"], rng)[0]
-                          for i in ids]))
+            phi = np.array([chains[i][1].phi["own"] for i in ids])
+            moved = compose_adjustment(np.array([chains[i][0] for i in ids]),
+                                       individual_adjustments(trained.policy, phi, act, rng))
             results = runner.run(moved, "always", progress=f"{name}: regrasp {r}")
             for i, o, res in zip(ids, moved, results, strict=True):
                 held[i] = res.held
