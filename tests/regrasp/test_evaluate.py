@@ -43,4 +43,3 @@ def test_an_unknown_act_is_refused_by_name():
     with pytest.raises(ValueError, match="act must be one of .*'greedy'"):
         individual_adjustments(_policy(np.random.default_rng(5)), np.zeros((2, 5)), "greedy",
                                np.random.default_rng(0))
-
