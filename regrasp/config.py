@@ -68,7 +68,16 @@ class REPSRunConfig:
     such as the box's turn by +45° or −45° (:class:`~regrasp.policy.MixtureRegraspPolicy`).
     1: one linear-Gaussian policy, the seed's."""
 
+    reuse: int = 1
+    """Batches each update's weighted fit reads: this update's and the ``reuse − 1`` before
+    it. Those samples were drawn by earlier policies, so the KL bound holds to the mixture of
+    the policies that drew them (PoWER reuses earlier rollouts alike, Kober & Peters 2009).
+    More samples per fit steady the map's rows at no extra simulation. 1: each batch once,
+    the seed's."""
+
     def __post_init__(self) -> None:
+        if self.reuse < 1:
+            raise ValueError(f"reps.reuse must be >= 1 (batches per fit), got {self.reuse}")
         if self.exploration not in EXPLORATIONS:
             raise ValueError(f"reps.exploration must be 'parameter' or 'action', got "
                              f"{self.exploration!r}")

@@ -27,9 +27,9 @@ from envs.regrasp_world import compose_adjustment
 from gps.reps import reps_linear_gaussian_update, reps_mixture_update, reps_update
 from regrasp.config import EXPLORATIONS, REPSRunConfig
 
-__all__ = ["EXPLORATIONS", "GraspOutcome", "LinearRegraspPolicy", "MixtureRegraspPolicy",
-           "RegraspPolicy", "initial_policy", "learn_policy", "policy_from_state_dict",
-           "regrasp_reward"]
+__all__ = ["EXPLORATIONS", "Batch", "GraspOutcome", "LinearRegraspPolicy",
+           "MixtureRegraspPolicy", "RegraspPolicy", "SearchState", "initial_policy",
+           "learn_policy", "policy_from_state_dict", "regrasp_reward"]
 
 
 class GraspOutcome(NamedTuple):
@@ -293,6 +293,29 @@ def initial_policy(config: REPSRunConfig, rng: np.random.Generator) -> RegraspPo
                                        config.bias)
 
 
+class Batch(NamedTuple):
+    """One REPS update's regrasps, as the update reads them."""
+
+    samples: np.ndarray
+    """What ``explore`` drew (N, ·): the weights θ, or the adjustments."""
+    phis: np.ndarray
+    """Features of the grasps they adjusted (N, n)."""
+    rewards: np.ndarray
+    """Their rewards (N,)."""
+
+
+class SearchState(NamedTuple):
+    """Where a REPS search stands after an update: what a resumed search needs."""
+
+    policy: RegraspPolicy
+    """The policy after the last update."""
+    curve: list[float]
+    """Mean reward of each update's batch."""
+    batches: tuple[Batch, ...] = ()
+    """The last ``reps.reuse − 1`` batches (or fewer, early on), oldest first: the next fit
+    reads them beside its own."""
+
+
 def _mode_count(policy: RegraspPolicy) -> int:
     return len(policy.modes) if isinstance(policy, MixtureRegraspPolicy) else 1
 
@@ -301,16 +324,17 @@ def learn_policy(grasp: Callable[[np.ndarray, bool], list[GraspOutcome]],
                  random_grasps: Callable[[int], np.ndarray], config: REPSRunConfig,
                  rng: np.random.Generator,
                  progress: Callable[[int, float], None] | None = None,
-                 start: tuple[RegraspPolicy, list[float]] | None = None,
-                 checkpoint: Callable[[RegraspPolicy, list[float]], None] | None = None,
+                 start: SearchState | None = None,
+                 checkpoint: Callable[[SearchState], None] | None = None,
                  ) -> tuple[RegraspPolicy, list[float]]:
     """Learn one object's regrasp policy (seed 001 §V-B-1 procedure).
 
     A random grasp predicted to fail is followed by up to ``max_regrasps`` regrasps, each with
     a fresh θ from the policy, the adjustment (from the previous grasp's features) made in the
     previous grasp's hand frame; regrasping stops at a reward of 1. Every ``samples_per_update``
-    regrasps the policy takes a REPS step. Grasps are batched (the chains advance one regrasp
-    at a time together), so ``grasp`` can run them in parallel.
+    regrasps the policy takes a REPS step, fitted on that batch and the ``reuse − 1`` before
+    it. Grasps are batched (the chains advance one regrasp at a time together), so ``grasp``
+    can run them in parallel.
 
     Args:
         grasp: Runs grasps at offsets (n, 6) and reports their outcomes, in order; its flag
@@ -319,58 +343,83 @@ def learn_policy(grasp: Callable[[np.ndarray, bool], list[GraspOutcome]],
         config: REPS settings.
         rng: Policy-sampling generator.
         progress: Called after each update with its index and mean reward.
-        start: The policy and curve of updates already made (a resumed run goes on from
-            update ``len(curve)``).
-        checkpoint: Called with the policy and curve after each update (with the
-            generators' states saved beside them, a run killed later resumes exactly).
+        start: The state after the updates already made (a resumed run goes on from update
+            ``len(start.curve)``).
+        checkpoint: Called with the state after each update (with the generators' states
+            saved beside it, a run killed later resumes exactly).
 
     Returns:
         The final policy and the mean reward of each batch (the learning curve).
+
+    Raises:
+        ValueError: ``start`` was searched with another exploration, bias or mode count, or
+            holds fewer batches than ``reps.reuse`` needs.
     """
     single = LinearRegraspPolicy.initial(config.components, config.init_std,
                                          config.exploration, config.bias)
     ridge = config.min_std**2 * np.diag(single.cov)
-    N = config.samples_per_update
-    curve: list[float] = []
+    keep = config.reuse - 1
     if start is not None:
-        if start[0].exploration != config.exploration:
-            raise ValueError(f"cannot resume a {start[0].exploration}-exploring search with "
-                             f"reps.exploration={config.exploration!r}")
-        if start[0].bias != config.bias:
-            raise ValueError(f"cannot resume a search with bias={start[0].bias} with "
-                             f"reps.bias={config.bias}")
-        if _mode_count(start[0]) != config.modes:
-            raise ValueError(f"cannot resume a search with {_mode_count(start[0])} mode(s) "
-                             f"with reps.modes={config.modes}")
-        policy, curve = copy.deepcopy(start[0]), list(start[1])
+        _check_resumable(start, config)
+        policy, curve, batches = copy.deepcopy(start.policy), list(start.curve), start.batches
     else:
-        policy = initial_policy(config, rng)
+        policy, curve, batches = initial_policy(config, rng), [], ()
+    batches = batches[-keep:] if keep else ()
     for update in range(len(curve), config.updates):
-        samples: list[np.ndarray] = []
-        phis: list[np.ndarray] = []
-        rewards: list[float] = []
-        while len(rewards) < N:
-            offsets = random_grasps(max(N - len(rewards), 4))
-            chains = [(o, out) for o, out in zip(offsets, grasp(offsets, False), strict=True)
-                      if not out.predicted_success]
-            for _ in range(config.max_regrasps):
-                chains = chains[:N - len(rewards)]
-                if not chains:
-                    break
-                drawn = [policy.explore(out.phi, rng) for _, out in chains]
-                moved = compose_adjustment(np.array([o for o, _ in chains]),
-                                           np.array([a for a, _ in drawn]))
-                results = grasp(moved, True)
-                samples += [x for _, x in drawn]
-                phis += [out.phi for _, out in chains]
-                rewards += [regrasp_reward(r) for r in results]
-                chains = [(o, r) for o, r in zip(moved, results, strict=True)
-                          if regrasp_reward(r) < 1.0]
-        R = np.array(rewards)
-        curve.append(float(R.mean()))
-        policy = policy.updated(np.array(samples), np.array(phis), R, config.epsilon, ridge)
+        batch = _regrasp_batch(policy, grasp, random_grasps, config, rng)
+        curve.append(float(batch.rewards.mean()))
+        fit = Batch(*(np.concatenate(parts) for parts in zip(*batches, batch, strict=True)))
+        policy = policy.updated(fit.samples, fit.phis, fit.rewards, config.epsilon, ridge)
+        batches = (*batches, batch)[-keep:] if keep else ()
         if checkpoint is not None:
-            checkpoint(policy, curve)
+            checkpoint(SearchState(policy, curve, batches))
         if progress is not None:
             progress(update, curve[-1])
     return policy, curve
+
+
+def _check_resumable(start: SearchState, config: REPSRunConfig) -> None:
+    """Refuse a start that the configured search could not have reached."""
+    if start.policy.exploration != config.exploration:
+        raise ValueError(f"cannot resume a {start.policy.exploration}-exploring search with "
+                         f"reps.exploration={config.exploration!r}")
+    if start.policy.bias != config.bias:
+        raise ValueError(f"cannot resume a search with bias={start.policy.bias} with "
+                         f"reps.bias={config.bias}")
+    if _mode_count(start.policy) != config.modes:
+        raise ValueError(f"cannot resume a search with {_mode_count(start.policy)} mode(s) "
+                         f"with reps.modes={config.modes}")
+    needed = min(config.reuse - 1, len(start.curve))
+    if len(start.batches) < needed:
+        raise ValueError(f"cannot resume with reps.reuse={config.reuse}: the next fit needs "
+                         f"the last {needed} batch(es) and the saved search holds "
+                         f"{len(start.batches)}")
+
+
+def _regrasp_batch(policy: RegraspPolicy,
+                   grasp: Callable[[np.ndarray, bool], list[GraspOutcome]],
+                   random_grasps: Callable[[int], np.ndarray], config: REPSRunConfig,
+                   rng: np.random.Generator) -> Batch:
+    """``samples_per_update`` regrasps of fresh failed grasps by ``policy`` (chains of them)."""
+    N = config.samples_per_update
+    samples: list[np.ndarray] = []
+    phis: list[np.ndarray] = []
+    rewards: list[float] = []
+    while len(rewards) < N:
+        offsets = random_grasps(max(N - len(rewards), 4))
+        chains = [(o, out) for o, out in zip(offsets, grasp(offsets, False), strict=True)
+                  if not out.predicted_success]
+        for _ in range(config.max_regrasps):
+            chains = chains[:N - len(rewards)]
+            if not chains:
+                break
+            drawn = [policy.explore(out.phi, rng) for _, out in chains]
+            moved = compose_adjustment(np.array([o for o, _ in chains]),
+                                       np.array([a for a, _ in drawn]))
+            results = grasp(moved, True)
+            samples += [x for _, x in drawn]
+            phis += [out.phi for _, out in chains]
+            rewards += [regrasp_reward(r) for r in results]
+            chains = [(o, r) for o, r in zip(moved, results, strict=True)
+                      if regrasp_reward(r) < 1.0]
+    return Batch(np.array(samples), np.array(phis), np.array(rewards))

@@ -25,7 +25,14 @@ from gps.utils.plotting import pyplot, save_figure
 from regrasp.config import RegraspConfig
 from regrasp.data import GraspDataset, collect, load_dataset
 from regrasp.model import GraspModel
-from regrasp.policy import GraspOutcome, RegraspPolicy, learn_policy, policy_from_state_dict
+from regrasp.policy import (
+    Batch,
+    GraspOutcome,
+    RegraspPolicy,
+    SearchState,
+    learn_policy,
+    policy_from_state_dict,
+)
 from regrasp.runner import GraspRunner
 
 __all__ = ["TrainedObject", "fitted_model", "load_checkpoint", "load_trained", "plot_curve",
@@ -59,9 +66,10 @@ def train_object(name: str, config: RegraspConfig, data_dir: Path, grasps: int =
         grasps: Size of a data set collected here.
         workers: Simulator processes.
         log: Print one line per REPS update.
-        checkpoint_path: Written atomically after every REPS update (policy, curve, both
-            generators); when it exists the search resumes from it, and with a larger
-            ``config.reps.updates`` a finished search goes on.
+        checkpoint_path: Written atomically after every REPS update (policy, curve, the
+            batches ``reps.reuse`` refits, both generators); when it exists the search
+            resumes from it, and with a larger ``config.reps.updates`` a finished search
+            goes on.
     """
     start = time.perf_counter()
     episode = config.episode_for(name)
@@ -76,9 +84,9 @@ def train_object(name: str, config: RegraspConfig, data_dir: Path, grasps: int =
     if checkpoint_path is not None and checkpoint_path.is_file():
         start_state = load_checkpoint(checkpoint_path, model, grasp_rng, policy_rng)
 
-    def checkpoint(policy: RegraspPolicy, curve: list[float]) -> None:
+    def checkpoint(state: SearchState) -> None:
         if checkpoint_path is not None:
-            save_checkpoint(checkpoint_path, policy, curve, model, grasp_rng, policy_rng)
+            save_checkpoint(checkpoint_path, state, model, grasp_rng, policy_rng)
 
     with GraspRunner(episode, {name: model}, name, workers) as runner:
         def grasp(offsets: np.ndarray, regrasp: bool) -> list[GraspOutcome]:
@@ -96,24 +104,27 @@ def train_object(name: str, config: RegraspConfig, data_dir: Path, grasps: int =
     return TrainedObject(name, model, policy, curve, time.perf_counter() - start)
 
 
-def save_checkpoint(path: Path, policy: RegraspPolicy, curve: list[float],
-                    model: GraspModel, grasp_rng: np.random.Generator,
-                    policy_rng: np.random.Generator) -> None:
+def save_checkpoint(path: Path, state: SearchState, model: GraspModel,
+                    grasp_rng: np.random.Generator, policy_rng: np.random.Generator) -> None:
     """Write a REPS search's state atomically.
 
-    It holds the policy, the curve, the grasp model's fingerprint and both generators, so a
-    resumed search continues bit for bit.
+    It holds the policy, the curve, the batches the next fit rereads, the grasp model's
+    fingerprint and both generators, so a resumed search continues bit for bit.
     """
     atomic_torch_save(path, {
-        **policy.state_dict(), "curve": list(curve), "model": model.fingerprint(),
+        **state.policy.state_dict(), "curve": list(state.curve),
+        "batches": [{field: torch.from_numpy(array) for field, array in b._asdict().items()}
+                    for b in state.batches],
+        "model": model.fingerprint(),
         "grasp_rng": json.dumps(grasp_rng.bit_generator.state),
         "policy_rng": json.dumps(policy_rng.bit_generator.state)})
 
 
 def load_checkpoint(path: Path, model: GraspModel, grasp_rng: np.random.Generator,
-                    policy_rng: np.random.Generator,
-                    ) -> tuple[RegraspPolicy, list[float]]:
-    """Read :func:`save_checkpoint`'s file into the generators; return the policy and curve.
+                    policy_rng: np.random.Generator) -> SearchState:
+    """Read :func:`save_checkpoint`'s file into the generators; return the search's state.
+
+    Files from before ``reps.reuse`` hold no batches (their searches reread none).
 
     Raises:
         ValueError: The search was learned on another grasp model (the data set grew or the
@@ -126,7 +137,9 @@ def load_checkpoint(path: Path, model: GraspModel, grasp_rng: np.random.Generato
                          "start the search again, or restore the data set")
     grasp_rng.bit_generator.state = json.loads(saved["grasp_rng"])
     policy_rng.bit_generator.state = json.loads(saved["policy_rng"])
-    return policy_from_state_dict(saved), list(saved["curve"])
+    batches = tuple(Batch(*(b[field].numpy() for field in Batch._fields))
+                    for b in saved.get("batches", []))
+    return SearchState(policy_from_state_dict(saved), list(saved["curve"]), batches)
 
 
 def fitted_model(data_dirs: Sequence[Path], config: RegraspConfig,

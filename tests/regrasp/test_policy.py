@@ -1,3 +1,5 @@
+import copy
+
 import numpy as np
 import pytest
 
@@ -7,6 +9,7 @@ from regrasp.policy import (
     GraspOutcome,
     LinearRegraspPolicy,
     MixtureRegraspPolicy,
+    SearchState,
     learn_policy,
     policy_from_state_dict,
     regrasp_reward,
@@ -53,8 +56,10 @@ def test_reps_learns_a_toy_regrasp(exploration):
     assert policy.cov.shape == ((6, 6) if exploration == "action" else (30, 30))
 
 
-@pytest.mark.parametrize("exploration", ["parameter", "action"])
-def test_a_search_resumed_from_its_checkpoint_ends_where_an_unbroken_one_does(exploration):
+@pytest.mark.parametrize(("exploration", "reuse"), [("parameter", 1), ("action", 1),
+                                                      ("action", 3)])
+def test_a_search_resumed_from_its_checkpoint_ends_where_an_unbroken_one_does(exploration,
+                                                                              reuse):
     scale = np.array([0.01, 0.01, 0.01, 0.2, 0.2, 0.5])
 
     def grasp(offsets, regrasp):
@@ -65,33 +70,64 @@ def test_a_search_resumed_from_its_checkpoint_ends_where_an_unbroken_one_does(ex
         grasp_rng, policy_rng = rngs or (np.random.default_rng(5), np.random.default_rng(6))
         saved = []
 
-        def checkpoint(policy, curve):  # what train_object writes: policy, curve, generators
-            saved.append((LinearRegraspPolicy(policy.mean.copy(), policy.cov.copy(),
-                                              policy.exploration),
-                          list(curve), grasp_rng.bit_generator.state,
+        def checkpoint(state):  # what train_object writes: the state and the generators
+            saved.append((copy.deepcopy(state), grasp_rng.bit_generator.state,
                           policy_rng.bit_generator.state))
 
         cfg = REPSRunConfig(updates=updates, samples_per_update=40,
                             init_std=(0.005, 0.005, 0.005, 0.01, 0.01, 0.01),
-                            exploration=exploration)
+                            exploration=exploration, reuse=reuse)
         result = learn_policy(grasp, lambda n: grasp_rng.normal(0, scale, (n, 6)), cfg,
                               policy_rng, start=start, checkpoint=checkpoint)
         return result, saved
 
     (whole, whole_curve), _ = run(4)
     _, saved = run(2)  # "killed" after two updates
-    policy, curve, grasp_state, policy_state = saved[-1]
+    state, grasp_state, policy_state = saved[-1]
+    assert len(state.batches) == min(reuse - 1, 2)
     grasp_rng, policy_rng = np.random.default_rng(), np.random.default_rng()
     grasp_rng.bit_generator.state, policy_rng.bit_generator.state = grasp_state, policy_state
-    (resumed, resumed_curve), _ = run(4, start=(policy, curve), rngs=(grasp_rng, policy_rng))
+    (resumed, resumed_curve), _ = run(4, start=state, rngs=(grasp_rng, policy_rng))
     assert resumed_curve == whole_curve and len(whole_curve) == 4
     np.testing.assert_array_equal(resumed.mean, whole.mean)
     np.testing.assert_array_equal(resumed.cov, whole.cov)
+    if reuse > 1:  # without its batches the same start fits less and ends elsewhere
+        with pytest.raises(ValueError, match="reps.reuse=3"):
+            run(4, start=state._replace(batches=()))
+
+
+@pytest.mark.parametrize("exploration", ["parameter", "action"])
+def test_a_reusing_update_is_the_one_step_fit_of_its_last_batches(exploration):
+    """With reuse=3, update 3's policy is the single REPS step on batches 1-3 together, and
+    the state keeps the last two batches only."""
+    rng = np.random.default_rng(0)
+
+    def grasp(offsets, regrasp):
+        return [GraspOutcome(rng.normal(size=5), bool(o[0] < 0), bool(o[0] < -0.005))
+                for o in offsets]
+
+    cfg = REPSRunConfig(updates=3, samples_per_update=30, exploration=exploration, reuse=3)
+    saved: list = []
+    learn_policy(grasp, lambda n: rng.normal(0, 0.01, (n, 6)), cfg, np.random.default_rng(1),
+                 checkpoint=lambda state: saved.append(copy.deepcopy(state)))
+    assert [len(s.batches) for s in saved] == [1, 2, 2]
+    first, second, third = saved[0].batches[0], *saved[2].batches
+    np.testing.assert_array_equal(saved[1].batches[1].samples, second.samples)
+    fit = [np.concatenate(parts) for parts in zip(first, second, third, strict=True)]
+    ridge = cfg.min_std**2 * np.diag(LinearRegraspPolicy.initial(
+        5, cfg.init_std, exploration).cov)
+    expected = saved[1].policy.updated(*fit, cfg.epsilon, ridge)
+    np.testing.assert_allclose(saved[2].policy.mean, expected.mean, rtol=1e-12)
+    np.testing.assert_allclose(saved[2].policy.cov, expected.cov, rtol=1e-12)
+    alone = saved[1].policy.updated(*third, cfg.epsilon, ridge)  # what reuse=1 would fit
+    assert not np.allclose(alone.mean, expected.mean)
+    with pytest.raises(ValueError, match="reps.reuse must be >= 1"):
+        REPSRunConfig(reuse=0)
 
 
 def test_a_search_does_not_resume_with_the_other_exploration():
     cfg = REPSRunConfig(updates=2, exploration="action")
-    start = (LinearRegraspPolicy.initial(5, cfg.init_std, "parameter"), [0.1])
+    start = SearchState(LinearRegraspPolicy.initial(5, cfg.init_std, "parameter"), [0.1])
     with pytest.raises(ValueError, match="parameter-exploring"):
         learn_policy(lambda o, r: [], lambda n: np.zeros((n, 6)), cfg,
                      np.random.default_rng(0), start=start)
@@ -142,7 +178,7 @@ def test_an_affine_policy_acts_saves_and_resumes_as_itself(exploration):
     cfg = REPSRunConfig(updates=2, exploration=exploration)  # bias=False
     with pytest.raises(ValueError, match="bias"):
         learn_policy(lambda o, r: [], lambda n: np.zeros((n, 6)), cfg,
-                     np.random.default_rng(0), start=(policy, [0.1]))
+                     np.random.default_rng(0), start=SearchState(policy, [0.1]))
 
 
 def _turn_search(modes: int, seed: int) -> list[float]:
@@ -190,6 +226,6 @@ def test_a_mixture_policy_acts_saves_and_resumes_as_itself():
     with pytest.raises(ValueError, match="mode"):
         learn_policy(lambda o, r: [], lambda n: np.zeros((n, 6)),
                      REPSRunConfig(updates=2, exploration="action", bias=True),
-                     np.random.default_rng(0), start=(policy, [0.1]))
+                     np.random.default_rng(0), start=SearchState(policy, [0.1]))
     with pytest.raises(ValueError, match="reps.modes=2 needs reps.exploration='action'"):
         REPSRunConfig(modes=2)
