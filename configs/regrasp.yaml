@@ -27,6 +27,9 @@ reps:
   # K > 1: a mixture of K maps refitted by EM (needs exploration: action). With bias: true it
   # learned the box's -46 deg turn but held 59-63 % after one regrasp (docs/regrasp.md round 6).
   modes: 1
+  # L > 1: each update's fit also rereads the L-1 batches before it. reuse 3 held 79.0 % of
+  # cylinder grasps after one regrasp by the mean, 75.7 % sampled (docs/regrasp.md round 14).
+  reuse: 1
 # < 1: the mirror-odd inputs read only that first share of the sensing window; 0.25 gave the
 # cylinder 78.3 % after one regrasp against 80.0 % (round 6).
 odd_window: 1.0
