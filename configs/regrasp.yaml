@@ -30,6 +30,9 @@ reps:
   # L > 1: each update's fit also rereads the L-1 batches before it. reuse 3 held 79.0 % of
   # cylinder grasps after one regrasp by the mean, 75.7 % sampled (docs/regrasp.md round 14).
   reuse: 1
+  # linear | quadratic: contextual REPS, each regrasp's reward measured against a value
+  # baseline V(phi) fitted in the dual (Deisenroth et al. 2013 sec. 2.4.3); none: the seed's.
+  baseline: none
 # < 1: the mirror-odd inputs read only that first share of the sensing window; 0.25 gave the
 # cylinder 78.3 % after one regrasp against 80.0 % (round 6).
 odd_window: 1.0

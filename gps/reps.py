@@ -25,8 +25,43 @@ from __future__ import annotations
 import numpy as np
 from scipy.optimize import minimize
 
-__all__ = ["reps_dual", "reps_linear_gaussian_update", "reps_mixture_update", "reps_update",
-           "reps_weights"]
+__all__ = ["BASELINES", "contextual_reps_dual", "reps_dual", "reps_linear_gaussian_update",
+           "reps_mixture_update", "reps_update", "reps_weights", "value_features"]
+
+BASELINES = ("none", "linear", "quadratic")
+"""Kinds of contextual value baseline, :func:`value_features`."""
+
+
+def contextual_reps_dual(eta: float, v: np.ndarray, R: np.ndarray, features: np.ndarray,
+                         epsilon: float) -> tuple[float, float, np.ndarray]:
+    """The contextual REPS dual g(η, v) and its gradient (Deisenroth et al. 2013 §2.4.3).
+
+    Samples drawn in different contexts sᵢ compare their returns to a value baseline
+    ``V(s) = vᵀφ(s)``: with ``δᵢ = Rᵢ − vᵀφᵢ`` and ``φ̂`` the mean feature,
+
+        g(η, v) = η ε + vᵀφ̂ + δ_max + η log( (1/N) Σᵢ exp((δᵢ − δ_max)/η) ),
+
+    whose minimiser keeps the new policy's context distribution the sampled one
+    (``Σ dᵢ φᵢ = φ̂``) while bounding the KL. No features (F = 0) is the plain dual.
+
+    Args:
+        eta: Temperature η > 0.
+        v: Baseline weights (F,).
+        R: Returns (N,).
+        features: Baseline features φ(sᵢ) (N, F).
+        epsilon: KL bound ε.
+
+    Returns:
+        ``(g, ∂g/∂η, ∂g/∂v)`` with ``∂g/∂η = ε + log mean w − Σ wᵢ (δᵢ − δ_max) / (η Σ w)``
+        and ``∂g/∂v = φ̂ − Σ wᵢ φᵢ / Σ w``.
+    """
+    delta = R - features @ v
+    A = delta - delta.max()
+    w = np.exp(A / eta)
+    sw = w.sum()
+    g = eta * epsilon + float(features.mean(axis=0) @ v) + delta.max() + eta * np.log(sw / R.size)
+    dg = epsilon + np.log(sw / R.size) - float(w @ A) / (eta * sw)
+    return float(g), float(dg), features.mean(axis=0) - w @ features / sw
 
 
 def reps_dual(eta: float, R: np.ndarray, epsilon: float) -> tuple[float, float]:
@@ -40,22 +75,47 @@ def reps_dual(eta: float, R: np.ndarray, epsilon: float) -> tuple[float, float]:
     Returns:
         ``(g(η), g′(η))`` with ``g′ = ε + log mean w − Σ wᵢ (Rᵢ − R_max) / (η Σ w)``.
     """
-    A = R - R.max()
-    w = np.exp(A / eta)
-    sw = w.sum()
-    g = eta * epsilon + R.max() + eta * np.log(sw / R.size)
-    dg = epsilon + np.log(sw / R.size) - float(w @ A) / (eta * sw)
-    return float(g), float(dg)
+    g, dg, _ = contextual_reps_dual(eta, np.zeros(0), R, np.zeros((R.size, 0)), epsilon)
+    return g, dg
 
 
-def reps_weights(R: np.ndarray, epsilon: float, eta_bounds: tuple[float, float] = (1e-8, 1e8)
-                 ) -> tuple[np.ndarray, float]:
+def value_features(contexts: np.ndarray, kind: str) -> np.ndarray | None:
+    """Features φ(s) of the contextual value baseline ``V(s) = vᵀφ(s)`` (or None).
+
+    Args:
+        contexts: Contexts sᵢ (N, k).
+        kind: ``none`` (no baseline: the plain dual), ``linear`` (φ = s) or ``quadratic``
+            (s and every product sⱼsₗ, j ≤ l: a V that can rise and fall with the context,
+            as Kupcsik et al. 2013 use). A constant needs no feature: it cancels in the
+            weights.
+
+    Returns:
+        φ (N, F), or None for ``none``.
+    """
+    if kind not in BASELINES:
+        raise ValueError(f"baseline must be one of {BASELINES}, got {kind!r}")
+    if kind == "none":
+        return None
+    S = np.asarray(contexts, dtype=np.float64)
+    if kind == "linear":
+        return S
+    j, k = np.triu_indices(S.shape[1])
+    return np.concatenate([S, S[:, j] * S[:, k]], axis=1)
+
+
+def reps_weights(R: np.ndarray, epsilon: float, eta_bounds: tuple[float, float] = (1e-8, 1e8),
+                 features: np.ndarray | None = None) -> tuple[np.ndarray, float]:
     """Sample weights of the REPS update.
 
     Args:
         R: Returns (N,).
         epsilon: KL bound ε > 0.
         eta_bounds: Bounds of η for L-BFGS-B.
+        features: Baseline features φ(sᵢ) (N, F) of the samples' contexts
+            (:func:`value_features`): the weights become ``exp((Rᵢ − V(sᵢ))/η)``, so a sample
+            counts by how much better it did than its context's expected return, and a
+            context where every action does well no longer outweighs one where few do
+            (contextual REPS). None: the plain weights ``exp(Rᵢ/η)``.
 
     Returns:
         Normalised weights (N,) summing to 1, and η*. All-equal returns give uniform weights
@@ -67,21 +127,32 @@ def reps_weights(R: np.ndarray, epsilon: float, eta_bounds: tuple[float, float] 
     spread = R.max() - R.min()
     if not spread > 1e-12 * max(1.0, abs(R.max())):
         return np.full(R.size, 1.0 / R.size), eta_bounds[1]
+    # the weights do not change under an affine map of the features (v absorbs it), so
+    # standardise them for the optimiser, and drop constant ones (they cancel)
+    F = np.zeros((R.size, 0)) if features is None else np.asarray(features, dtype=np.float64)
+    if F.shape[0] != R.size:
+        raise ValueError(f"features have {F.shape[0]} rows for {R.size} returns")
+    scale = F.std(axis=0)
+    F = (F[:, scale > 1e-12] - F.mean(axis=0)[scale > 1e-12]) / scale[scale > 1e-12]
 
     def fun(x: np.ndarray) -> tuple[float, np.ndarray]:
-        g, dg = reps_dual(float(x[0]), R, epsilon)
-        return g, np.array([dg])
+        g, dg, dv = contextual_reps_dual(float(x[0]), x[1:], R, F, epsilon)
+        return g, np.concatenate([[dg], dv])
 
     # start at the return spread: the optimum has η of the order of the spread / ε
-    res = minimize(fun, x0=np.array([min(max(spread, eta_bounds[0]), eta_bounds[1])]),
-                   jac=True, method="L-BFGS-B", bounds=[eta_bounds])
+    x0 = np.zeros(1 + F.shape[1])
+    x0[0] = min(max(spread, eta_bounds[0]), eta_bounds[1])
+    res = minimize(fun, x0=x0, jac=True, method="L-BFGS-B",
+                   bounds=[eta_bounds] + [(None, None)] * F.shape[1])
     eta = float(res.x[0])
-    d = np.exp((R - R.max()) / eta)
+    delta = R - F @ res.x[1:]
+    d = np.exp((delta - delta.max()) / eta)
     return d / d.sum(), eta
 
 
 def reps_update(theta: np.ndarray, R: np.ndarray, epsilon: float,
-                ridge: np.ndarray | float = 1e-6) -> tuple[np.ndarray, np.ndarray, float]:
+                ridge: np.ndarray | float = 1e-6, features: np.ndarray | None = None,
+                ) -> tuple[np.ndarray, np.ndarray, float]:
     """One episodic REPS update of a Gaussian policy from its samples.
 
     Args:
@@ -90,12 +161,13 @@ def reps_update(theta: np.ndarray, R: np.ndarray, epsilon: float,
         epsilon: KL bound ε.
         ridge: Added to the covariance diagonal, scalar or (d,), so that fewer effective
             samples than parameters still give a positive-definite covariance.
+        features: Baseline features of the samples' contexts, :func:`reps_weights`.
 
     Returns:
         New mean (d,), new covariance (d, d), and η*.
     """
     theta = np.asarray(theta, dtype=np.float64)
-    d, eta = reps_weights(R, epsilon)
+    d, eta = reps_weights(R, epsilon, features=features)
     mu = d @ theta
     diff = theta - mu
     Z = 1.0 - float(d @ d)  # Σd − Σd²/Σd with Σd = 1
@@ -107,6 +179,7 @@ def reps_update(theta: np.ndarray, R: np.ndarray, epsilon: float,
 def reps_linear_gaussian_update(contexts: np.ndarray, actions: np.ndarray, R: np.ndarray,
                                 epsilon: float, ridge: np.ndarray | float = 1e-6,
                                 regularization: float = 1e-6,
+                                features: np.ndarray | None = None,
                                 ) -> tuple[np.ndarray, np.ndarray, float]:
     """One REPS update of a linear-Gaussian policy ``a ~ N(W s, Σ)`` from its samples.
 
@@ -124,11 +197,12 @@ def reps_linear_gaussian_update(contexts: np.ndarray, actions: np.ndarray, R: np
         epsilon: KL bound ε.
         ridge: Added to Σ's diagonal, scalar or (d,).
         regularization: λ, for a batch whose weighted contexts do not span k dimensions.
+        features: Baseline features of the contexts, :func:`reps_weights`.
 
     Returns:
         New W (d, k), new Σ (d, d), and η*.
     """
-    d, eta = reps_weights(R, epsilon)
+    d, eta = reps_weights(R, epsilon, features=features)
     W, cov = _weighted_linear_gaussian(contexts, actions, d, ridge, regularization)
     return W, cov, eta
 
@@ -138,6 +212,7 @@ def reps_mixture_update(contexts: np.ndarray, actions: np.ndarray, R: np.ndarray
                         weights: np.ndarray, ridge: np.ndarray | float = 1e-6,
                         regularization: float = 1e-6, iterations: int = 20,
                         min_effective: float | None = None,
+                        features: np.ndarray | None = None,
                         ) -> tuple[list[np.ndarray], np.ndarray, np.ndarray, float]:
     """One REPS update of a mixture of linear-Gaussian policies ``Σₖ pₖ N(a | Wₖ s, Σ)``.
 
@@ -168,6 +243,7 @@ def reps_mixture_update(contexts: np.ndarray, actions: np.ndarray, R: np.ndarray
         min_effective: A mode whose weighted samples count fewer than this (effective sample
             size ``(Σw)² / Σw²`` of its weights ``wᵢ = dᵢ rᵢₖ``) keeps its W, which they could
             not support; default k + 1.
+        features: Baseline features of the contexts, :func:`reps_weights`.
 
     Returns:
         The new modes' W, Σ, the mode probabilities (K,), and η*.
@@ -177,7 +253,7 @@ def reps_mixture_update(contexts: np.ndarray, actions: np.ndarray, R: np.ndarray
     if len(previous) != len(weights):
         raise ValueError(f"{len(previous)} modes but {len(weights)} weights")
     floor = S.shape[1] + 1 if min_effective is None else min_effective
-    d, eta = reps_weights(R, epsilon)
+    d, eta = reps_weights(R, epsilon, features=features)
     Ws, p = [np.asarray(W, dtype=np.float64) for W in previous], np.asarray(weights, float)
     Z = max(1.0 - float(d @ d), 1e-12)
     for _ in range(iterations):

@@ -6,6 +6,7 @@ import dataclasses
 from dataclasses import dataclass, field
 
 from envs.regrasp_world import EpisodeConfig
+from gps.reps import BASELINES
 from regrasp.sthmp import STHMPConfig
 
 __all__ = ["ADJUSTMENT_AXES", "EXPLORATIONS", "TARGETS", "DistillConfig", "ObjectSettings",
@@ -75,7 +76,16 @@ class REPSRunConfig:
     More samples per fit steady the map's rows at no extra simulation. 1: each batch once,
     the seed's."""
 
+    baseline: str = "none"
+    """Contextual value baseline of the REPS weights (:func:`~gps.reps.value_features`):
+    ``linear`` or ``quadratic`` in the policy's inputs. Each regrasp then counts by how much
+    better it did than the grasps whose features resemble its own, so grasps that most
+    adjustments recover (small errors) stop outweighing those that only a good adjustment
+    recovers. ``none``: the seed's weights, ``exp(R/η)``."""
+
     def __post_init__(self) -> None:
+        if self.baseline not in BASELINES:
+            raise ValueError(f"reps.baseline must be one of {BASELINES}, got {self.baseline!r}")
         if self.reuse < 1:
             raise ValueError(f"reps.reuse must be >= 1 (batches per fit), got {self.reuse}")
         if self.exploration not in EXPLORATIONS:

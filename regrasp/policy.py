@@ -24,7 +24,12 @@ import numpy as np
 import torch
 
 from envs.regrasp_world import compose_adjustment
-from gps.reps import reps_linear_gaussian_update, reps_mixture_update, reps_update
+from gps.reps import (
+    reps_linear_gaussian_update,
+    reps_mixture_update,
+    reps_update,
+    value_features,
+)
 from regrasp.config import EXPLORATIONS, REPSRunConfig
 
 __all__ = ["EXPLORATIONS", "Batch", "GraspOutcome", "LinearRegraspPolicy",
@@ -143,16 +148,18 @@ class LinearRegraspPolicy:
         return theta.reshape(6, -1) @ u, theta
 
     def updated(self, samples: np.ndarray, phis: np.ndarray, rewards: np.ndarray,
-                epsilon: float, ridge: np.ndarray) -> LinearRegraspPolicy:
+                epsilon: float, ridge: np.ndarray, baseline: np.ndarray | None = None,
+                ) -> LinearRegraspPolicy:
         """The REPS update from ``explore``'s samples (N, ·), features (N, n), rewards (N,).
 
-        ``ridge`` (Σ's size) floors Σ's diagonal.
+        ``ridge`` (Σ's size) floors Σ's diagonal; ``baseline`` holds the value features of
+        the samples' contexts (:func:`~gps.reps.reps_weights`), None for the plain weights.
         """
         if self.exploration == "action":
             W, cov, _ = reps_linear_gaussian_update(self.inputs(phis), samples, rewards,
-                                                    epsilon, ridge)
+                                                    epsilon, ridge, features=baseline)
             return LinearRegraspPolicy(W.ravel(), cov, "action", self.bias)
-        mean, cov, _ = reps_update(samples, rewards, epsilon, ridge)
+        mean, cov, _ = reps_update(samples, rewards, epsilon, ridge, features=baseline)
         return LinearRegraspPolicy(mean, cov, "parameter", self.bias)
 
 
@@ -249,11 +256,15 @@ class MixtureRegraspPolicy:
         return self.modes[k].explore(phi, rng)
 
     def updated(self, samples: np.ndarray, phis: np.ndarray, rewards: np.ndarray,
-                epsilon: float, ridge: np.ndarray) -> MixtureRegraspPolicy:
-        """The REPS update from ``explore``'s actions (N, 6), features (N, n), rewards (N,)."""
+                epsilon: float, ridge: np.ndarray, baseline: np.ndarray | None = None,
+                ) -> MixtureRegraspPolicy:
+        """The REPS update from ``explore``'s actions (N, 6), features (N, n), rewards (N,).
+
+        ``baseline`` as in :meth:`LinearRegraspPolicy.updated`.
+        """
         Ws, cov, weights, _ = reps_mixture_update(
             self.inputs(phis), samples, rewards, epsilon, [m.W for m in self.modes],
-            self.modes[0].cov, self.weights, ridge)
+            self.modes[0].cov, self.weights, ridge, features=baseline)
         return MixtureRegraspPolicy([LinearRegraspPolicy(W.ravel(), cov.copy(), "action",
                                                          self.bias) for W in Ws], weights)
 
@@ -333,8 +344,9 @@ def learn_policy(grasp: Callable[[np.ndarray, bool], list[GraspOutcome]],
     a fresh θ from the policy, the adjustment (from the previous grasp's features) made in the
     previous grasp's hand frame; regrasping stops at a reward of 1. Every ``samples_per_update``
     regrasps the policy takes a REPS step, fitted on that batch and the ``reuse − 1`` before
-    it. Grasps are batched (the chains advance one regrasp at a time together), so ``grasp``
-    can run them in parallel.
+    it, each regrasp weighed against the value baseline ``reps.baseline`` of its features.
+    Grasps are batched (the chains advance one regrasp at a time together), so ``grasp`` can
+    run them in parallel.
 
     Args:
         grasp: Runs grasps at offsets (n, 6) and reports their outcomes, in order; its flag
@@ -369,7 +381,9 @@ def learn_policy(grasp: Callable[[np.ndarray, bool], list[GraspOutcome]],
         batch = _regrasp_batch(policy, grasp, random_grasps, config, rng)
         curve.append(float(batch.rewards.mean()))
         fit = Batch(*(np.concatenate(parts) for parts in zip(*batches, batch, strict=True)))
-        policy = policy.updated(fit.samples, fit.phis, fit.rewards, config.epsilon, ridge)
+        baseline = value_features(fit.phis[:, :config.components], config.baseline)
+        policy = policy.updated(fit.samples, fit.phis, fit.rewards, config.epsilon, ridge,
+                                baseline)
         batches = (*batches, batch)[-keep:] if keep else ()
         if checkpoint is not None:
             checkpoint(SearchState(policy, curve, batches))

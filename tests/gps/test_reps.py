@@ -2,11 +2,13 @@ import numpy as np
 import pytest
 
 from gps.reps import (
+    contextual_reps_dual,
     reps_dual,
     reps_linear_gaussian_update,
     reps_mixture_update,
     reps_update,
     reps_weights,
+    value_features,
 )
 
 
@@ -138,3 +140,57 @@ def test_mixture_modes_split_onto_two_solutions_a_gaussian_averages():
     mixture = np.concatenate([rng.normal(m[0, 0], np.sqrt(cov[0, 0]), (1000, 1))
                               for m in modes])
     assert ret(mixture).mean() > ret(draws).mean() + 0.3
+
+
+def test_contextual_dual_gradient_matches_finite_differences():
+    rng = np.random.default_rng(6)
+    R, F = rng.normal(size=60), rng.normal(size=(60, 3))
+    for eta, v in ((0.1, np.array([0.3, -0.2, 0.1])), (2.0, np.array([-1.0, 0.5, 2.0]))):
+        _, dg, dv = contextual_reps_dual(eta, v, R, F, 0.7)
+        h = 1e-6
+        fd_eta = (contextual_reps_dual(eta + h, v, R, F, 0.7)[0]
+                  - contextual_reps_dual(eta - h, v, R, F, 0.7)[0]) / (2 * h)
+        fd_v = [(contextual_reps_dual(eta, v + h * e, R, F, 0.7)[0]
+                 - contextual_reps_dual(eta, v - h * e, R, F, 0.7)[0]) / (2 * h)
+                for e in np.eye(3)]
+        assert dg == pytest.approx(fd_eta, rel=1e-5, abs=1e-7)
+        np.testing.assert_allclose(dv, fd_v, rtol=1e-5, atol=1e-7)
+
+
+def test_contextual_weights_keep_the_context_distribution_and_the_kl_bound():
+    """The optimum's constraints: the weighted mean feature is the sampled one, KL(d‖u) = ε."""
+    rng = np.random.default_rng(7)
+    S = rng.normal(size=(400, 2))
+    R = (np.abs(S[:, 0] + rng.normal(size=400)) < 0.5) * (1.0 - 0.3 * S[:, 1] ** 2)
+    F = value_features(S, "quadratic")
+    d, _ = reps_weights(R, 0.5, features=F)
+    np.testing.assert_allclose(d @ F, F.mean(axis=0), atol=1e-4)
+    assert float(np.sum(d * np.log(d * R.size))) == pytest.approx(0.5, rel=0.02)
+    plain, _ = reps_weights(R, 0.5)
+    assert np.abs(plain @ F - F.mean(axis=0)).max() > 0.05  # the plain weights move it
+
+
+def test_contextual_weights_ignore_returns_the_context_explains():
+    """Adding any V(s) in the baseline's span to the returns leaves the weights unchanged;
+    the plain weights change."""
+    rng = np.random.default_rng(8)
+    S, R = rng.normal(size=(200, 3)), rng.choice([0.0, 0.5, 1.0], size=200)
+    shifted = R + S @ [0.4, -0.2, 0.1] + 0.3 * S[:, 0] * S[:, 2] - 0.2 * S[:, 1] ** 2
+    F = value_features(S, "quadratic")
+    d, _ = reps_weights(R, 1.0, features=F)
+    np.testing.assert_allclose(reps_weights(shifted, 1.0, features=F)[0], d, rtol=1e-3)
+    plain = reps_weights(R, 1.0)[0]
+    assert np.abs(reps_weights(shifted, 1.0)[0] / plain - 1).max() > 0.5
+
+
+def test_value_features():
+    S = np.arange(6.0).reshape(2, 3)
+    assert value_features(S, "none") is None
+    np.testing.assert_array_equal(value_features(S, "linear"), S)
+    Q = value_features(S, "quadratic")
+    assert Q.shape == (2, 3 + 6)
+    np.testing.assert_array_equal(Q[1], [3, 4, 5, 9, 12, 15, 16, 20, 25])
+    with pytest.raises(ValueError, match="'cubic'"):
+        value_features(S, "cubic")
+    with pytest.raises(ValueError, match="rows"):
+        reps_weights(np.arange(3.0), 1.0, features=S)

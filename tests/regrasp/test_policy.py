@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 from envs.regrasp_world import NOMINAL_ROTATION, hand_position_error
+from gps.reps import value_features
 from regrasp.config import REPSRunConfig
 from regrasp.policy import (
     GraspOutcome,
@@ -123,6 +124,34 @@ def test_a_reusing_update_is_the_one_step_fit_of_its_last_batches(exploration):
     assert not np.allclose(alone.mean, expected.mean)
     with pytest.raises(ValueError, match="reps.reuse must be >= 1"):
         REPSRunConfig(reuse=0)
+
+
+@pytest.mark.parametrize("exploration", ["parameter", "action"])
+def test_a_baseline_update_weighs_the_batch_against_its_value_features(exploration):
+    """reps.baseline: the update is the contextual REPS step with the value features of the
+    batch's policy inputs, which differs from the plain step on the same batch."""
+    rng = np.random.default_rng(0)
+
+    def grasp(offsets, regrasp):
+        return [GraspOutcome(rng.normal(size=7), bool(o[0] < 0), bool(o[0] < -0.005))
+                for o in offsets]
+
+    # reuse 2 keeps the batch in the state; its first fit reads that batch alone
+    cfg = REPSRunConfig(updates=1, samples_per_update=40, exploration=exploration,
+                        baseline="quadratic", reuse=2)
+    saved: list = []
+    learn_policy(grasp, lambda n: rng.normal(0, 0.01, (n, 6)), cfg, np.random.default_rng(1),
+                 checkpoint=lambda state: saved.append(state))
+    policy, batch = saved[0].policy, saved[0].batches[0]
+    start = LinearRegraspPolicy.initial(5, cfg.init_std, exploration)
+    ridge = cfg.min_std**2 * np.diag(start.cov)
+    features = value_features(batch.phis[:, :5], "quadratic")
+    expected = start.updated(*batch, cfg.epsilon, ridge, features)
+    np.testing.assert_allclose(policy.mean, expected.mean, rtol=1e-12)
+    plain = start.updated(*batch, cfg.epsilon, ridge)
+    assert not np.allclose(plain.mean, expected.mean)
+    with pytest.raises(ValueError, match="reps.baseline"):
+        REPSRunConfig(baseline="cubic")
 
 
 def test_a_search_does_not_resume_with_the_other_exploration():
