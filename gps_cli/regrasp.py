@@ -7,6 +7,7 @@ Subcommands:
     search     per failed grasp, a local search around its teacher (GPS's local policies)
     distill    the combined network from the trained policies (Adam via TorchPolicyOpt, LM)
     eval       seed 000 Table 1: success after 0-3 regrasps and after 1 combined regrasp
+    compare    two evaluations of the same grasps, grasp by grasp (McNemar's exact test)
     probe      how much of the grasp error the features carry (linear and nonlinear ceilings)
     curves     learning curves of several policy folders in one PNG
 """
@@ -26,7 +27,18 @@ from gps.utils.io import atomic_write_text
 from regrasp.combined import distill, load_combined, save_combined
 from regrasp.config import ADJUSTMENT_AXES, TARGETS, RegraspConfig
 from regrasp.data import GraspDataset, collect, load_dataset
-from regrasp.evaluate import ACTS, evaluate_object, markdown_table, read_rows, write_row
+from regrasp.evaluate import (
+    ACTS,
+    comparison_table,
+    evaluate_object,
+    markdown_table,
+    paired_comparison,
+    read_outcomes,
+    read_rows,
+    table_row,
+    write_outcomes,
+    write_row,
+)
 from regrasp.model import GraspModel
 from regrasp.predictor import (
     MODALITIES,
@@ -144,6 +156,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         "like the combined policy; give it its own --out")
     e.add_argument("--out", type=Path, default=Path("runs/regrasp/eval"),
                    help="one CSV per object; the table covers every CSV there")
+    co = sub.add_parser("compare", help="two evaluations of the same grasps, grasp by grasp "
+                        "(McNemar's exact test per Table 1 column)")
+    co.add_argument("evals", type=Path, nargs=2, metavar="EVAL",
+                    help="two `eval --out` folders, run with the same --seed and --grasps")
+    co.add_argument("--objects", nargs="+", default=None,
+                    help="objects to compare (default: every one both folders hold)")
+    co.add_argument("--labels", nargs=2, default=None, help="a label per folder")
     cu = sub.add_parser("curves", help="learning curves of policy folders side by side")
     cu.add_argument("--policies", type=Path, nargs="+", required=True,
                     help="folders of trained policies; one line each")
@@ -214,13 +233,16 @@ def run(args: argparse.Namespace) -> int:
             path = args.policies / f"{name}.pt"
             own = (load_trained(path, config)
                    if path.is_file() and not args.combined_only else None)
-            row = evaluate_object(name, config, own, combined, args.grasps, args.workers,
-                                  args.seed, args.act)
-            write_row(row, name, args.out)
+            outcomes = evaluate_object(name, config, own, combined, args.grasps,
+                                       args.workers, args.seed, args.act)
+            write_outcomes(outcomes, name, args.out)
+            write_row(table_row(outcomes), name, args.out)
         table = markdown_table(read_rows(args.out))
         atomic_write_text(args.out / "table.md", table + "\n")
         print(table)
         return 0
+    if args.action == "compare":
+        return _compare(args)
     if args.action == "curves":
         labels = args.labels or [str(p) for p in args.policies]
         if len(labels) != len(args.policies):
@@ -305,6 +327,25 @@ def _search(args: argparse.Namespace, config: RegraspConfig) -> int:
         print(f"| {name} | {len(best)} | {100 * np.mean(result.reward[:, 0] == 1):.1f} % | "
               f"{100 * np.mean(best == 1):.1f} % | {result.reward[:, 0].mean():.3f} | "
               f"{best.mean():.3f} |", flush=True)
+    return 0
+
+
+def _compare(args: argparse.Namespace) -> int:
+    """``gps regrasp compare A B``: the paired comparison of two evaluations, per object."""
+    a, b = args.evals
+    names = args.objects or sorted(
+        {f.stem for f in (a / "grasps").glob("*.csv")} & {f.stem for f in (b / "grasps").glob(
+            "*.csv")}, key=lambda n: (("cylinder", "box", "ball", "novel") + (n,)).index(n))
+    if not names:
+        raise SystemExit(f"{a} and {b} hold no per-grasp outcomes of a common object "
+                         "(`grasps/NAME.csv`, written by `gps regrasp eval`)")
+    try:
+        comparisons = {n: paired_comparison(read_outcomes(a, n), read_outcomes(b, n))
+                       for n in names}
+    except (FileNotFoundError, ValueError) as err:
+        raise SystemExit(str(err)) from None
+    labels = tuple(args.labels) if args.labels else (str(a), str(b))
+    print(comparison_table(comparisons, (labels[0], labels[1])))
     return 0
 
 

@@ -10,6 +10,12 @@ random grasps whose last grasp by then held.
 With ``act="mean"`` the individual policy acts by its mean map instead, as the combined
 policy does: the learned policy without REPS's exploration noise. The seed samples; the mean
 tells what the learned map itself recovers (``docs/regrasp.md``, round 13).
+
+Beside each object's row, every grasp's outcomes are kept (:class:`EvalOutcomes`, written to
+``grasps/NAME.csv``). The random grasps depend on the seed only, so two evaluations with the
+same seed hold the same grasps, and :func:`paired_comparison` compares them grasp by grasp
+(McNemar's exact test): the grasps both policies hold or both drop cancel, which two rates'
+independent standard errors cannot use.
 """
 
 from __future__ import annotations
@@ -17,8 +23,10 @@ from __future__ import annotations
 import csv
 import io
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
+from scipy.stats import binomtest
 
 from envs.regrasp_world import compose_adjustment
 from gps.utils.io import atomic_write_text
@@ -28,8 +36,9 @@ from regrasp.policy import RegraspPolicy
 from regrasp.runner import GraspRunner
 from regrasp.train import TrainedObject
 
-__all__ = ["ACTS", "COLUMNS", "evaluate_object", "individual_adjustments", "markdown_table",
-           "read_rows", "write_row"]
+__all__ = ["ACTS", "COLUMNS", "EvalOutcomes", "comparison_table", "evaluate_object",
+           "individual_adjustments", "markdown_table", "paired_comparison", "read_outcomes",
+           "read_rows", "table_row", "write_outcomes", "write_row"]
 
 COLUMNS = ("object", "grasps", "after_0", "after_1", "after_2", "after_3", "combined_1",
            "predictor_accuracy")
@@ -37,6 +46,32 @@ COLUMNS = ("object", "grasps", "after_0", "after_1", "after_2", "after_3", "comb
 ACTS = ("sample", "mean")
 """How an individual policy acts in the evaluation: a sampled adjustment (the seed's) or its
 mean."""
+
+
+OFFSET_COLUMNS = ("x", "y", "z", "roll", "pitch", "yaw")
+"""The initial grasp offset's columns in ``grasps/NAME.csv``."""
+
+
+class EvalOutcomes(NamedTuple):
+    """One object's evaluation grasp by grasp, in the order of its random grasps."""
+
+    offsets: np.ndarray
+    """Initial grasp offsets (n, 6): the same for every evaluation with the same seed."""
+    predicted: np.ndarray
+    """The judging predictor's verdict on the initial grasp, stable or not (n,) bool."""
+    held: np.ndarray
+    """Held after k = 0 … 3 regrasps by the individual policy (n, 4), 0/1; NaN after k ≥ 1
+    without one."""
+    combined: np.ndarray
+    """Held after the combined policy's one regrasp (n,), 0/1."""
+
+
+def table_row(outcomes: EvalOutcomes) -> dict[str, float]:
+    """The object's Table 1 row: every column's share of grasps held."""
+    row = {"grasps": len(outcomes.offsets), "combined_1": outcomes.combined.mean(),
+           "predictor_accuracy": float(np.mean(outcomes.predicted == outcomes.held[:, 0]))}
+    row.update({f"after_{k}": float(outcomes.held[:, k].mean()) for k in range(4)})
+    return row
 
 
 def _check_act(act: str) -> None:
@@ -60,13 +95,14 @@ def individual_adjustments(policy: RegraspPolicy, phi: np.ndarray, act: str,
 
 def evaluate_object(name: str, config: RegraspConfig, trained: TrainedObject | None,
                     combined: CombinedPolicy, grasps: int = 100, workers: int = 1,
-                    seed: int = 1, act: str = "sample") -> dict[str, float]:
-    """One Table 1 row; the ``after_k`` columns are NaN without an individual policy.
+                    seed: int = 1, act: str = "sample") -> EvalOutcomes:
+    """One object's evaluation, grasp by grasp (its Table 1 row is :func:`table_row`).
 
     Args:
         name: Object.
-        config: Run config (episode, ``reps.max_regrasps``).
-        trained: The object's own policy and grasp model, or None (the novel object).
+        config: Run config (episode, ``reps.max_regrasps``, at most 3).
+        trained: The object's own policy and grasp model, or None (the novel object: the
+            ``held`` columns after k ≥ 1 are NaN).
         combined: The combined policy and its general grasp model.
         grasps: Random initial grasps.
         workers: Simulator processes.
@@ -75,49 +111,128 @@ def evaluate_object(name: str, config: RegraspConfig, trained: TrainedObject | N
             (:func:`individual_adjustments`); the combined column is the same either way.
     """
     _check_act(act)
+    if config.reps.max_regrasps > 3:
+        raise ValueError(f"reps.max_regrasps={config.reps.max_regrasps}: Table 1 has columns "
+                         "for up to 3 regrasps")
     episode = config.episode_for(name)
     models = combined.models()
     if trained is not None:
         models["own"] = trained.model
     rng = np.random.default_rng([seed, 3])
     offsets = rng.normal(0.0, episode.noise_std, (grasps, 6))
-    row: dict[str, float] = {"grasps": grasps}
+    held = np.full((grasps, 4), np.nan)
     with GraspRunner(episode, models, GENERAL, workers) as runner:
         first = runner.run(offsets, "always", progress=f"{name}: first grasps")
-        held0 = np.array([r.held for r in first])
+        held0 = np.array([r.held for r in first], dtype=np.float64)
         judge = "own" if trained is not None else GENERAL
         verdict = np.array([r.stable[judge] for r in first])
-        row["after_0"] = held0.mean()
-        row["predictor_accuracy"] = float(np.mean(verdict == held0))
+        held[:, 0] = held0
         failed = [i for i, r in enumerate(first) if not r.stable[GENERAL]]
-        held = held0.copy()
+        after_combined = held0.copy()
         if failed:
             phi = {m: np.array([first[i].phi[m] for i in failed]) for m in combined.models()}
             moved = compose_adjustment(offsets[failed], combined.correction(phi))
-            held[failed] = [r.held for r in runner.run(moved, "always",
-                                                         progress=f"{name}: combined")]
-        row["combined_1"] = held.mean()
+            after_combined[failed] = [r.held for r in runner.run(
+                moved, "always", progress=f"{name}: combined")]
+        outcomes = EvalOutcomes(offsets, verdict, held, after_combined)
         if trained is None:
-            row.update({f"after_{k}": float("nan") for k in (1, 2, 3)})
-            return row
-        held = held0.copy()
+            return outcomes
+        current = held0.copy()
         chains = {i: (offsets[i], first[i]) for i in np.flatnonzero(~verdict)}
-        for r in range(1, config.reps.max_regrasps + 1):
-            ids = list(chains)
-            if not ids:
-                row[f"after_{r}"] = held.mean()
-                continue
-            own = np.array([chains[i][1].phi["own"] for i in ids])
-            moved = compose_adjustment(np.array([chains[i][0] for i in ids]),
-                                       individual_adjustments(trained.policy, own, act, rng))
-            results = runner.run(moved, "always", progress=f"{name}: regrasp {r}")
-            for i, o, res in zip(ids, moved, results, strict=True):
-                held[i] = res.held
-                chains[i] = (o, res)
-                if res.stable["own"]:
-                    del chains[i]
-            row[f"after_{r}"] = held.mean()
-    return row
+        for r in range(1, 4):
+            ids = list(chains) if r <= config.reps.max_regrasps else []
+            if ids:
+                own = np.array([chains[i][1].phi["own"] for i in ids])
+                moved = compose_adjustment(np.array([chains[i][0] for i in ids]),
+                                           individual_adjustments(trained.policy, own, act, rng))
+                results = runner.run(moved, "always", progress=f"{name}: regrasp {r}")
+                for i, o, res in zip(ids, moved, results, strict=True):
+                    current[i] = res.held
+                    chains[i] = (o, res)
+                    if res.stable["own"]:
+                        del chains[i]
+            held[:, r] = current
+    return outcomes
+
+
+def write_outcomes(outcomes: EvalOutcomes, name: str, folder: Path) -> Path:
+    """Write one object's per-grasp outcomes to ``folder/grasps/NAME.csv`` atomically.
+
+    Columns: the offset (exact: ``repr`` of each float), ``predicted_stable``, ``held_0`` …
+    ``held_3`` and ``combined_1`` (1 held, 0 dropped, empty without an individual policy).
+    """
+    buf = io.StringIO()
+    writer = csv.writer(buf)
+    writer.writerow([*OFFSET_COLUMNS, "predicted_stable", *(f"held_{k}" for k in range(4)),
+                     "combined_1"])
+    for o, p, h, c in zip(*outcomes, strict=True):
+        writer.writerow([*(repr(float(v)) for v in o), int(p),
+                         *("" if np.isnan(v) else int(v) for v in h), int(c)])
+    return atomic_write_text(Path(folder) / "grasps" / f"{name}.csv", buf.getvalue())
+
+
+def read_outcomes(folder: Path, name: str) -> EvalOutcomes:
+    """One object's per-grasp outcomes from ``folder/grasps/NAME.csv`` (:func:`write_outcomes`).
+
+    Raises:
+        FileNotFoundError: the evaluation kept no per-grasp file for ``name`` (it predates
+            them, or did not evaluate that object).
+    """
+    path = Path(folder) / "grasps" / f"{name}.csv"
+    if not path.is_file():
+        raise FileNotFoundError(f"{path}: no per-grasp outcomes of {name!r} (an evaluation "
+                                "before they were kept, or another object)")
+    with path.open() as f:
+        rows = list(csv.DictReader(f))
+
+    def col(key: str) -> np.ndarray:
+        return np.array([float(r[key]) if r[key] != "" else np.nan for r in rows])
+
+    return EvalOutcomes(np.stack([col(k) for k in OFFSET_COLUMNS], axis=1).reshape(-1, 6),
+                        col("predicted_stable").astype(bool),
+                        np.stack([col(f"held_{k}") for k in range(4)], axis=1).reshape(-1, 4),
+                        col("combined_1"))
+
+
+def paired_comparison(a: EvalOutcomes, b: EvalOutcomes) -> list[dict[str, float | str]]:
+    """Two evaluations of the same grasps compared grasp by grasp, per Table 1 column.
+
+    Per column: both rates, the grasps only A holds and only B holds, and McNemar's exact
+    two-sided p-value, the binomial test of B's share of those discordant grasps against ½
+    (under "no difference" each discordant grasp is equally likely to go either way).
+
+    Raises:
+        ValueError: the evaluations' grasps differ (another seed, grasp count or noise).
+    """
+    if a.offsets.shape != b.offsets.shape or not np.array_equal(a.offsets, b.offsets):
+        raise ValueError(f"the evaluations hold different grasps ({len(a.offsets)} and "
+                         f"{len(b.offsets)}, or other offsets): run both with the same "
+                         "--seed and --grasps")
+    columns = {f"after_{k}": (a.held[:, k], b.held[:, k]) for k in range(4)}
+    columns["combined_1"] = (a.combined, b.combined)
+    rows: list[dict[str, float | str]] = []
+    for column, (x, y) in columns.items():
+        if np.isnan(x).any() or np.isnan(y).any():
+            continue
+        a_only, b_only = int(np.sum((x == 1) & (y == 0))), int(np.sum((x == 0) & (y == 1)))
+        p = binomtest(b_only, a_only + b_only).pvalue if a_only + b_only else 1.0
+        rows.append({"column": column, "a": float(x.mean()), "b": float(y.mean()),
+                     "a_only": a_only, "b_only": b_only, "p": float(p)})
+    return rows
+
+
+def comparison_table(comparisons: dict[str, list[dict[str, float | str]]],
+                     labels: tuple[str, str] = ("A", "B")) -> str:
+    """:func:`paired_comparison`'s rows per object as a markdown table (rates in percent)."""
+    a, b = labels
+    lines = [f"| object | column | {a} % | {b} % | {b} − {a} | only {a} holds | only {b} "
+             "holds | McNemar p |", "|---|---|---|---|---|---|---|---|"]
+    for name, rows in comparisons.items():
+        for r in rows:
+            ra, rb = 100 * float(r["a"]), 100 * float(r["b"])
+            lines.append(f"| {name} | {r['column']} | {ra:.1f} | {rb:.1f} | {rb - ra:+.1f} | "
+                         f"{r['a_only']} | {r['b_only']} | {float(r['p']):.3g} |")
+    return "\n".join(lines)
 
 
 def write_row(row: dict[str, float], name: str, folder: Path) -> Path:

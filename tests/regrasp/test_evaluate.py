@@ -1,9 +1,21 @@
-"""How an individual policy acts in the evaluation: sampled (the seed's) or by its mean."""
+"""The evaluation: how an individual policy acts (sampled, the seed's, or by its mean), and
+its per-grasp outcomes compared grasp by grasp."""
 
 import numpy as np
 import pytest
 
-from regrasp.evaluate import individual_adjustments
+from gps_cli.main import main
+from regrasp.evaluate import (
+    EvalOutcomes,
+    individual_adjustments,
+    markdown_table,
+    paired_comparison,
+    read_outcomes,
+    read_rows,
+    table_row,
+    write_outcomes,
+    write_row,
+)
 from regrasp.policy import LinearRegraspPolicy, MixtureRegraspPolicy
 
 
@@ -43,3 +55,69 @@ def test_an_unknown_act_is_refused_by_name():
     with pytest.raises(ValueError, match="act must be one of .*'greedy'"):
         individual_adjustments(_policy(np.random.default_rng(5)), np.zeros((2, 5)), "greedy",
                                np.random.default_rng(0))
+
+
+def _outcomes(rng, n=40, individual=True):
+    held = rng.integers(0, 2, (n, 4)).astype(float)
+    if not individual:
+        held[:, 1:] = np.nan
+    return EvalOutcomes(rng.normal(0, 0.01, (n, 6)), rng.integers(0, 2, n).astype(bool), held,
+                        rng.integers(0, 2, n).astype(float))
+
+
+def test_per_grasp_outcomes_round_trip_exactly_and_give_the_row(tmp_path):
+    rng = np.random.default_rng(5)
+    for name, individual in (("cylinder", True), ("novel", False)):
+        out = _outcomes(rng, individual=individual)
+        write_outcomes(out, name, tmp_path)
+        back = read_outcomes(tmp_path, name)
+        for x, y in zip(out, back, strict=True):
+            np.testing.assert_array_equal(x, y)  # offsets bit for bit: paired by equality
+        row = table_row(out)
+        assert row["after_0"] == out.held[:, 0].mean()
+        assert row["predictor_accuracy"] == np.mean(out.predicted == out.held[:, 0])
+        assert np.isnan(row["after_1"]) != individual
+    assert read_rows(tmp_path) == []  # the per-grasp files are not Table 1 rows
+    write_row(table_row(out), "novel", tmp_path)
+    assert f"| novel | 40 | {100 * out.held[:, 0].mean():.1f} | – |" in markdown_table(
+        read_rows(tmp_path))
+    with pytest.raises(FileNotFoundError, match="'box'"):
+        read_outcomes(tmp_path, "box")
+
+
+def test_paired_comparison_is_mcnemars_exact_test_on_the_discordant_grasps():
+    rng = np.random.default_rng(6)
+    a = _outcomes(rng, n=30)
+    held = a.held.copy()
+    flip = np.flatnonzero(a.held[:, 1] == 0)[:7]  # B also holds 7 grasps A dropped
+    held[flip, 1] = 1
+    drop = np.flatnonzero(a.held[:, 1] == 1)[:1]  # and drops one A held
+    held[drop, 1] = 0
+    b = a._replace(held=held)
+    rows = {r["column"]: r for r in paired_comparison(a, b)}
+    assert (rows["after_1"]["a_only"], rows["after_1"]["b_only"]) == (1, 7)
+    # two-sided exact: P(X ≤ 1) + P(X ≥ 7) for X ~ Bin(8, 1/2) = 2 · 9/256
+    assert rows["after_1"]["p"] == pytest.approx(18 / 256)
+    assert rows["after_1"]["b"] - rows["after_1"]["a"] == pytest.approx(6 / 30)
+    assert rows["after_0"]["p"] == 1.0 and rows["after_0"]["a_only"] == 0
+    novel = _outcomes(rng, n=30, individual=False)
+    assert [r["column"] for r in paired_comparison(novel, novel)] == ["after_0", "combined_1"]
+    moved = a._replace(offsets=a.offsets + 1e-9)
+    with pytest.raises(ValueError, match="same --seed and --grasps"):
+        paired_comparison(a, moved)
+
+
+def test_compare_prints_the_paired_table(tmp_path, capsys):
+    rng = np.random.default_rng(7)
+    a = _outcomes(rng)
+    b = a._replace(combined=1 - a.combined)
+    write_outcomes(a, "cylinder", tmp_path / "A")
+    write_outcomes(b, "cylinder", tmp_path / "B")
+    assert main(["regrasp", "compare", str(tmp_path / "A"), str(tmp_path / "B"),
+                 "--labels", "old", "new"]) == 0
+    table = capsys.readouterr().out
+    n_a = int(a.combined.sum())
+    assert f"| cylinder | combined_1 | {100 * n_a / 40:.1f} | {100 * (40 - n_a) / 40:.1f}" in table
+    assert "| cylinder | after_3 |" in table and "only new holds" in table
+    with pytest.raises(SystemExit, match="no per-grasp outcomes"):
+        main(["regrasp", "compare", str(tmp_path / "A"), str(tmp_path)])
