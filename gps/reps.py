@@ -17,7 +17,9 @@ actions rather than its parameters: ``a ~ N(W s, Σ)`` for a context ``s`` (cont
 Kupcsik et al. 2013; Deisenroth et al. 2013 §2.4.3), whose weighted ML fit is a weighted
 linear regression of the actions on the contexts; :func:`reps_mixture_update` the step for a
 mixture of such policies, whose modes can hold several solutions a single Gaussian would
-average.
+average. Each takes optional value-baseline features of the contexts: with them the weights
+come from the contextual dual :func:`contextual_reps_dual`, which measures every return
+against the baseline ``V(s)`` of its own context.
 """
 
 from __future__ import annotations
@@ -85,9 +87,8 @@ def value_features(contexts: np.ndarray, kind: str) -> np.ndarray | None:
     Args:
         contexts: Contexts sᵢ (N, k).
         kind: ``none`` (no baseline: the plain dual), ``linear`` (φ = s) or ``quadratic``
-            (s and every product sⱼsₗ, j ≤ l: a V that can rise and fall with the context,
-            as Kupcsik et al. 2013 use). A constant needs no feature: it cancels in the
-            weights.
+            (s and every product sⱼsₗ, j ≤ l: a V that can rise and fall with the context).
+            A constant needs no feature: it cancels in the weights.
 
     Returns:
         φ (N, F), or None for ``none``.

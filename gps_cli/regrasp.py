@@ -35,6 +35,7 @@ from regrasp.evaluate import (
     paired_comparison,
     read_outcomes,
     read_rows,
+    table_order,
     table_row,
     write_outcomes,
     write_row,
@@ -333,9 +334,8 @@ def _search(args: argparse.Namespace, config: RegraspConfig) -> int:
 def _compare(args: argparse.Namespace) -> int:
     """``gps regrasp compare A B``: the paired comparison of two evaluations, per object."""
     a, b = args.evals
-    names = args.objects or sorted(
-        {f.stem for f in (a / "grasps").glob("*.csv")} & {f.stem for f in (b / "grasps").glob(
-            "*.csv")}, key=lambda n: (("cylinder", "box", "ball", "novel") + (n,)).index(n))
+    names = args.objects or table_order({f.stem for f in (a / "grasps").glob("*.csv")}
+                                        & {f.stem for f in (b / "grasps").glob("*.csv")})
     if not names:
         raise SystemExit(f"{a} and {b} hold no per-grasp outcomes of a common object "
                          "(`grasps/NAME.csv`, written by `gps regrasp eval`)")

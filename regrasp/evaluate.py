@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import csv
 import io
+from collections.abc import Iterable
 from pathlib import Path
 from typing import NamedTuple
 
@@ -38,7 +39,7 @@ from regrasp.train import TrainedObject
 
 __all__ = ["ACTS", "COLUMNS", "EvalOutcomes", "comparison_table", "evaluate_object",
            "individual_adjustments", "markdown_table", "paired_comparison", "read_outcomes",
-           "read_rows", "table_row", "write_outcomes", "write_row"]
+           "read_rows", "table_order", "table_row", "write_outcomes", "write_row"]
 
 COLUMNS = ("object", "grasps", "after_0", "after_1", "after_2", "after_3", "combined_1",
            "predictor_accuracy")
@@ -47,6 +48,8 @@ ACTS = ("sample", "mean")
 """How an individual policy acts in the evaluation: a sampled adjustment (the seed's) or its
 mean."""
 
+
+_ORDER = {"cylinder": 0, "box": 1, "ball": 2, "novel": 3}
 
 OFFSET_COLUMNS = ("x", "y", "z", "roll", "pitch", "yaw")
 """The initial grasp offset's columns in ``grasps/NAME.csv``."""
@@ -246,9 +249,14 @@ def write_row(row: dict[str, float], name: str, folder: Path) -> Path:
 
 def read_rows(folder: Path) -> list[dict[str, str]]:
     """Every object's row in ``folder`` (cylinder, box, ball, novel first)."""
-    order = {"cylinder": 0, "box": 1, "ball": 2, "novel": 3}
-    rows = [next(csv.DictReader(f.open())) for f in Path(folder).glob("*.csv")]
-    return sorted(rows, key=lambda r: (order.get(r["object"], 9), r["object"]))
+    rows = {r["object"]: r for r in (next(csv.DictReader(f.open()))
+                                     for f in Path(folder).glob("*.csv"))}
+    return [rows[n] for n in table_order(rows)]
+
+
+def table_order(names: Iterable[str]) -> list[str]:
+    """Object names in Table 1's order: cylinder, box, ball, novel, then others by name."""
+    return sorted(names, key=lambda n: (_ORDER.get(n, len(_ORDER)), n))
 
 
 def markdown_table(rows: list[dict[str, str]]) -> str:

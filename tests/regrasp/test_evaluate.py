@@ -12,6 +12,7 @@ from regrasp.evaluate import (
     paired_comparison,
     read_outcomes,
     read_rows,
+    table_order,
     table_row,
     write_outcomes,
     write_row,
@@ -83,6 +84,8 @@ def test_per_grasp_outcomes_round_trip_exactly_and_give_the_row(tmp_path):
         read_rows(tmp_path))
     with pytest.raises(FileNotFoundError, match="'box'"):
         read_outcomes(tmp_path, "box")
+    assert table_order(["zeta", "novel", "alpha", "ball", "cylinder"]) == [
+        "cylinder", "ball", "novel", "alpha", "zeta"]
 
 
 def test_paired_comparison_is_mcnemars_exact_test_on_the_discordant_grasps():
