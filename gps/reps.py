@@ -61,9 +61,10 @@ def contextual_reps_dual(eta: float, v: np.ndarray, R: np.ndarray, features: np.
     A = delta - delta.max()
     w = np.exp(A / eta)
     sw = w.sum()
-    g = eta * epsilon + float(features.mean(axis=0) @ v) + delta.max() + eta * np.log(sw / R.size)
+    mean_feature = features.mean(axis=0)
+    g = eta * epsilon + float(mean_feature @ v) + delta.max() + eta * np.log(sw / R.size)
     dg = epsilon + np.log(sw / R.size) - float(w @ A) / (eta * sw)
-    return float(g), float(dg), features.mean(axis=0) - w @ features / sw
+    return float(g), float(dg), mean_feature - w @ features / sw
 
 
 def reps_dual(eta: float, R: np.ndarray, epsilon: float) -> tuple[float, float]:
@@ -134,7 +135,8 @@ def reps_weights(R: np.ndarray, epsilon: float, eta_bounds: tuple[float, float] 
     if F.shape[0] != R.size:
         raise ValueError(f"features have {F.shape[0]} rows for {R.size} returns")
     scale = F.std(axis=0)
-    F = (F[:, scale > 1e-12] - F.mean(axis=0)[scale > 1e-12]) / scale[scale > 1e-12]
+    varies = scale > 1e-12
+    F = (F[:, varies] - F[:, varies].mean(axis=0)) / scale[varies]
 
     def fun(x: np.ndarray) -> tuple[float, np.ndarray]:
         g, dg, dv = contextual_reps_dual(float(x[0]), x[1:], R, F, epsilon)

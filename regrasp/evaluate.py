@@ -191,9 +191,9 @@ def read_outcomes(folder: Path, name: str) -> EvalOutcomes:
     def col(key: str) -> np.ndarray:
         return np.array([float(r[key]) if r[key] != "" else np.nan for r in rows])
 
-    return EvalOutcomes(np.stack([col(k) for k in OFFSET_COLUMNS], axis=1).reshape(-1, 6),
+    return EvalOutcomes(np.stack([col(k) for k in OFFSET_COLUMNS], axis=1),
                         col("predicted_stable").astype(bool),
-                        np.stack([col(f"held_{k}") for k in range(4)], axis=1).reshape(-1, 4),
+                        np.stack([col(f"held_{k}") for k in range(4)], axis=1),
                         col("combined_1"))
 
 
