@@ -55,13 +55,15 @@ def steps_to(curve: list[tuple[int, float]], level: float = 0.9) -> int | None:
 
 
 def baseline_job(algorithm: str, run_config: dict[str, Any], budget: int, seed: int,
-                 window: int = 5000, threads: int | None = 1) -> dict[str, Any]:
+                 window: int = 5000, threads: int | None = 1,
+                 hyperparameters: dict[str, Any] | None = None) -> dict[str, Any]:
     """Train one baseline for ``budget`` steps on the task of ``run_config`` (its first object).
 
-    stable-baselines3's defaults for both (PPO collects whole rollouts of 2048 steps, so its
-    budget rounds up to a multiple of that); actions are rescaled to [-1, 1] (the effort
-    limits), and PPO normalises observations and rewards (``VecNormalize``), as RL Zoo does
-    for continuous control.
+    stable-baselines3's defaults for both unless ``hyperparameters`` (keyword arguments of
+    the ``PPO``/``SAC`` constructor) overrides them. PPO collects whole rollouts of
+    ``n_steps`` (default 2048), so its budget rounds up to a multiple of that. Actions are
+    rescaled to [-1, 1] (the effort limits), and PPO normalises observations and rewards
+    (``VecNormalize``), as RL Zoo does for continuous control.
 
     Returns:
         ``{"method", "seed", "curve": [(steps, success), ...], "episodes", "env_steps",
@@ -115,12 +117,12 @@ def baseline_job(algorithm: str, run_config: dict[str, Any], budget: int, seed: 
     venv = DummyVecEnv([make])
     venv.seed(seed)
     callback = Successes()
+    kwargs = {"seed": seed, "verbose": 0, "device": "cpu", **(hyperparameters or {})}
     with torch_threads(threads):
         if algorithm == "ppo":
-            model = PPO("MlpPolicy", VecNormalize(venv, gamma=0.99), seed=seed, verbose=0,
-                        device="cpu")
+            model = PPO("MlpPolicy", VecNormalize(venv, gamma=0.99), **kwargs)
         else:
-            model = SAC("MlpPolicy", venv, seed=seed, verbose=0, device="cpu")
+            model = SAC("MlpPolicy", venv, **kwargs)
         model.learn(total_timesteps=budget, callback=callback)
     venv.close()
     return {"method": algorithm.upper(), "seed": seed, "curve": callback.curve,

@@ -41,12 +41,15 @@ def test_steps_to_and_the_ratio_to_gps(tmp_path):
 def test_a_baseline_trains_on_the_runs_task(algorithm, tiny_overrides):
     pytest.importorskip("stable_baselines3")
     config = load_run_config("quickstart", tiny_overrides)[0]
-    budget = 2048 if algorithm == "ppo" else 480  # PPO: one whole rollout
-    result = baseline_job(algorithm, to_dict(config), budget=budget, seed=0, window=48)
+    # PPO: two whole rollouts of 256 steps; SAC: 140 gradient steps after its 100 random ones
+    budget, kwargs = (512, {"n_steps": 256}) if algorithm == "ppo" else (240, {})
+    result = baseline_job(algorithm, to_dict(config), budget=budget, seed=0, window=48,
+                          hyperparameters=kwargs)
     # the task's 12-step episodes (config.world), every one counted
     assert result["env_steps"] == budget and result["episodes"] == budget // 12
     steps = [s for s, _ in result["curve"]]
     assert steps == list(range(48, budget + 1, 48))
     assert all(0.0 <= v <= 1.0 for _, v in result["curve"])
-    again = baseline_job(algorithm, to_dict(config), budget=budget, seed=0, window=48)
+    again = baseline_job(algorithm, to_dict(config), budget=budget, seed=0, window=48,
+                         hyperparameters=kwargs)
     assert again["curve"] == result["curve"]  # same seed, same result

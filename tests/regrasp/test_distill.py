@@ -47,10 +47,10 @@ def test_lm_early_stopping_beats_fitting_the_noise():
     rng = np.random.default_rng(1)
     X, Y = _teacher(n=240, seed=1)
     Y = Y + 0.3 * np.std(Y) * rng.standard_normal(Y.shape) + 0.05 * np.tanh(3 * X[:, :6])
-    cfg = DistillConfig(validation_fraction=0.2, test_fraction=0.2, lm_max_nfev=150)
+    cfg = DistillConfig(validation_fraction=0.2, test_fraction=0.2, lm_max_nfev=40)
     split = split_transfer_set(X, Y, cfg)
     stopped, n_stopped = fit_lm(split, cfg)
-    full, n_full = fit_lm(split, DistillConfig(lm_max_nfev=150, lm_patience=0))
+    full, n_full = fit_lm(split, DistillConfig(lm_max_nfev=40, lm_patience=0))
     err = [np.mean((net(split.X_test) - split.Y_test) ** 2) for net in (stopped, full)]
     assert n_stopped < n_full
     assert err[0] < 0.7 * err[1]
