@@ -60,6 +60,7 @@ from regrasp.runner import GraspRunner
 from regrasp.search import search_object
 from regrasp.train import (
     fitted_model,
+    load_curve,
     load_trained,
     plot_curve,
     plot_curves,
@@ -248,10 +249,10 @@ def run(args: argparse.Namespace) -> int:
         labels = args.labels or [str(p) for p in args.policies]
         if len(labels) != len(args.policies):
             raise SystemExit(f"--labels: {len(labels)} given for {len(args.policies)} folders")
-        curves = {o: {lab: load_trained(folder / f"{o}.pt", config).curve
+        curves = {o: {lab: load_curve(folder / f"{o}.pt")
                       for lab, folder in zip(labels, args.policies, strict=True)
                       if (folder / f"{o}.pt").is_file()} for o in args.objects}
-        plot_curves(curves, args.out, config.reps.samples_per_update)
+        plot_curves(curves, args.out)
         print(f"wrote {args.out}")
         return 0
     if args.action == "probe":

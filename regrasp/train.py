@@ -35,8 +35,8 @@ from regrasp.policy import (
 )
 from regrasp.runner import GraspRunner
 
-__all__ = ["TrainedObject", "fitted_model", "load_checkpoint", "load_trained", "plot_curve",
-           "plot_curves", "save_checkpoint", "save_trained", "train_object"]
+__all__ = ["TrainedObject", "fitted_model", "load_checkpoint", "load_curve", "load_trained",
+           "plot_curve", "plot_curves", "save_checkpoint", "save_trained", "train_object"]
 
 
 @dataclass
@@ -188,24 +188,32 @@ def load_trained(path: Path, config: RegraspConfig) -> TrainedObject:
                          policy, list(state["curve"]), float(state["seconds"]))
 
 
+def load_curve(path: Path) -> tuple[list[float], int]:
+    """A trained object's learning curve and its regrasps per update (no model is built)."""
+    state: dict[str, Any] = torch.load(path, weights_only=True)
+    return list(state["curve"]), int(state["reps"]["samples_per_update"])
+
+
 def plot_curve(curve: list[float], name: str, path: Path, samples: int) -> None:
     """Learning-curve PNG: mean reward per update (seed 000 Fig. 2)."""
-    plot_curves({name: {"": curve}}, path, samples)
+    plot_curves({name: {"": (curve, samples)}}, path)
 
 
-def plot_curves(curves: dict[str, dict[str, list[float]]], path: Path, samples: int) -> None:
-    """Learning curves side by side: one panel per object, one line per labelled run."""
-    from matplotlib.ticker import MaxNLocator
+def plot_curves(curves: dict[str, dict[str, tuple[list[float], int]]], path: Path) -> None:
+    """Learning curves side by side: one panel per object, one line per labelled run.
 
+    Each run is ``(mean reward per update, regrasps per update)`` and is drawn against the
+    regrasps it has paid for, so runs with other batch sizes compare at equal cost.
+    """
     fig, axes = pyplot().subplots(1, len(curves), figsize=(4.2 * len(curves), 3.2),
                                   squeeze=False, sharey=True)
     for ax, (name, runs) in zip(axes[0], curves.items(), strict=True):
-        for label, curve in runs.items():
-            ax.plot(np.arange(1, len(curve) + 1), curve, "o-", ms=3, label=label or None)
-        ax.set(xlabel="policy update", title=f"REPS regrasp policy: {name}", ylim=(0, 1))
-        ax.xaxis.set_major_locator(MaxNLocator(integer=True))
+        for label, (curve, samples) in runs.items():
+            ax.plot(samples * np.arange(1, len(curve) + 1), curve, "o-", ms=3,
+                    label=label or None)
+        ax.set(xlabel="regrasps so far", title=f"REPS regrasp policy: {name}", ylim=(0, 1))
         ax.grid(alpha=0.3)
         if any(runs):
             ax.legend(fontsize=8)
-    axes[0][0].set_ylabel(f"mean reward ({samples} regrasps)")
+    axes[0][0].set_ylabel("mean reward of each update's regrasps")
     save_figure(fig, path, dpi=100)
