@@ -35,7 +35,8 @@ reps:
   # quadratic held 80.7 / 87.7 / 93.3 % of cylinder grasps after 1 / 2 / 3 regrasps by the
   # mean, against 79.3 / 85.3 / 89.0 % (docs/regrasp.md round 15). samples_per_update: 200
   # with min_std: 0.3 (a floor on the exploration) held 81.7 / 91.0 / 92.7 %, and 82.3 / 89.3 /
-  # 92.0 % with seed: 1; with baseline: quadratic as well, 80.3 / 88.0 / 90.7 % (round 16).
+  # 92.0 % with seed: 1 (sampled, eval --act sample: 77.7 and 74.7 % after one regrasp); with
+  # baseline: quadratic as well, 80.3 / 88.0 / 90.7 % (round 16).
   baseline: none
 # < 1: the mirror-odd inputs read only that first share of the sensing window; 0.25 gave the
 # cylinder 78.3 % after one regrasp against 80.0 % (round 6).
