@@ -146,9 +146,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     e.add_argument("--policies", type=Path, default=_POLICIES)
     e.add_argument("--combined", type=Path, default=None,
                    help="combined policy file (default POLICIES/combined.pt)")
-    e.add_argument("--combined-only", action="store_true",
-                   help="only the combined column (to compare distillations on the same "
-                        "grasps; predictor acc. is then the general predictor's)")
+    only = e.add_mutually_exclusive_group()
+    only.add_argument("--combined-only", action="store_true",
+                      help="only the combined column (to compare distillations on the same "
+                           "grasps; predictor acc. is then the general predictor's)")
+    only.add_argument("--individual-only", action="store_true",
+                      help="only the individual policies' columns, no combined policy read "
+                           "(to evaluate a teacher before distilling; the same grasps and "
+                           "outcomes as with the combined column)")
     e.add_argument("--seed", type=int, default=1,
                    help="seed of the random grasps and policy samples (the shipped table: 1); "
                         "another seed is an independent replicate: give it its own --out")
@@ -230,9 +235,12 @@ def run(args: argparse.Namespace) -> int:
         print(" ".join(f"{k}={v:.4g}" for k, v in combined.report.items()))
         return 0
     if args.action == "eval":
-        combined = load_combined(args.combined or args.policies / "combined.pt", config)
+        combined = (None if args.individual_only else
+                    load_combined(args.combined or args.policies / "combined.pt", config))
         for name in args.objects:
             path = args.policies / f"{name}.pt"
+            if args.individual_only and not path.is_file():
+                raise SystemExit(f"--individual-only: no policy {path} for {name!r}")
             own = (load_trained(path, config)
                    if path.is_file() and not args.combined_only else None)
             outcomes = evaluate_object(name, config, own, combined, args.grasps,

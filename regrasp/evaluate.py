@@ -5,7 +5,8 @@ predictor calls unstable is regrasped: the individual policy samples a fresh adj
 each of up to ``max_regrasps`` regrasps (seed 000 §3.2: "sampling the policy several times"),
 stopping once its object's predictor calls the grasp stable; the deterministic combined policy
 regrasps once, judged by the general predictor. "Success after k regrasps" is the share of
-random grasps whose last grasp by then held.
+random grasps whose last grasp by then held. Either policy may be left out: its columns are
+then NaN and the other's outcomes are unchanged, grasp for grasp.
 
 With ``act="mean"`` the individual policy acts by its mean map instead, as the combined
 policy does: the learned policy without REPS's exploration noise. The seed samples; the mean
@@ -66,12 +67,12 @@ class EvalOutcomes(NamedTuple):
     """Held after k = 0 … 3 regrasps by the individual policy (n, 4), 0/1; NaN after k ≥ 1
     without one."""
     combined: np.ndarray
-    """Held after the combined policy's one regrasp (n,), 0/1."""
+    """Held after the combined policy's one regrasp (n,), 0/1; NaN without one."""
 
 
 def table_row(outcomes: EvalOutcomes) -> dict[str, float]:
     """The object's Table 1 row: every column's share of grasps held."""
-    row = {"grasps": len(outcomes.offsets), "combined_1": outcomes.combined.mean(),
+    row = {"grasps": len(outcomes.offsets), "combined_1": float(outcomes.combined.mean()),
            "predictor_accuracy": float(np.mean(outcomes.predicted == outcomes.held[:, 0]))}
     row.update({f"after_{k}": float(outcomes.held[:, k].mean()) for k in range(4)})
     return row
@@ -97,7 +98,7 @@ def individual_adjustments(policy: RegraspPolicy, phi: np.ndarray, act: str,
 
 
 def evaluate_object(name: str, config: RegraspConfig, trained: TrainedObject | None,
-                    combined: CombinedPolicy, grasps: int = 100, workers: int = 1,
+                    combined: CombinedPolicy | None, grasps: int = 100, workers: int = 1,
                     seed: int = 1, act: str = "sample") -> EvalOutcomes:
     """One object's evaluation, grasp by grasp (its Table 1 row is :func:`table_row`).
 
@@ -106,7 +107,9 @@ def evaluate_object(name: str, config: RegraspConfig, trained: TrainedObject | N
         config: Run config (episode, ``reps.max_regrasps``, at most 3).
         trained: The object's own policy and grasp model, or None (the novel object: the
             ``held`` columns after k ≥ 1 are NaN).
-        combined: The combined policy and its general grasp model.
+        combined: The combined policy and its general grasp model, or None (its column is
+            NaN; the individual columns are the same grasp for grasp as with one: the
+            combined policy draws nothing from the generator).
         grasps: Random initial grasps.
         workers: Simulator processes.
         seed: Seed of the random grasps and of the policy samples.
@@ -114,29 +117,35 @@ def evaluate_object(name: str, config: RegraspConfig, trained: TrainedObject | N
             (:func:`individual_adjustments`); the combined column is the same either way.
     """
     _check_act(act)
+    if trained is None and combined is None:
+        raise ValueError(f"{name}: nothing to evaluate (neither an individual nor a combined "
+                         "policy)")
     if config.reps.max_regrasps > 3:
         raise ValueError(f"reps.max_regrasps={config.reps.max_regrasps}: Table 1 has columns "
                          "for up to 3 regrasps")
     episode = config.episode_for(name)
-    models = combined.models()
+    models = combined.models() if combined is not None else {}
     if trained is not None:
         models["own"] = trained.model
+    judge = "own" if trained is not None else GENERAL
     rng = np.random.default_rng([seed, 3])
     offsets = rng.normal(0.0, episode.noise_std, (grasps, 6))
     held = np.full((grasps, 4), np.nan)
-    with GraspRunner(episode, models, GENERAL, workers) as runner:
+    with GraspRunner(episode, models, judge, workers) as runner:  # every grasp is shaken
         first = runner.run(offsets, "always", progress=f"{name}: first grasps")
         held0 = np.array([r.held for r in first], dtype=np.float64)
-        judge = "own" if trained is not None else GENERAL
         verdict = np.array([r.stable[judge] for r in first])
         held[:, 0] = held0
-        failed = [i for i, r in enumerate(first) if not r.stable[GENERAL]]
-        after_combined = held0.copy()
-        if failed:
-            phi = {m: np.array([first[i].phi[m] for i in failed]) for m in combined.models()}
-            moved = compose_adjustment(offsets[failed], combined.correction(phi))
-            after_combined[failed] = [r.held for r in runner.run(
-                moved, "always", progress=f"{name}: combined")]
+        after_combined = np.full(grasps, np.nan)
+        if combined is not None:
+            after_combined = held0.copy()
+            failed = [i for i, r in enumerate(first) if not r.stable[GENERAL]]
+            if failed:
+                phi = {m: np.array([first[i].phi[m] for i in failed])
+                       for m in combined.models()}
+                moved = compose_adjustment(offsets[failed], combined.correction(phi))
+                after_combined[failed] = [r.held for r in runner.run(
+                    moved, "always", progress=f"{name}: combined")]
         outcomes = EvalOutcomes(offsets, verdict, held, after_combined)
         if trained is None:
             return outcomes
@@ -162,7 +171,7 @@ def write_outcomes(outcomes: EvalOutcomes, name: str, folder: Path) -> Path:
     """Write one object's per-grasp outcomes to ``folder/grasps/NAME.csv`` atomically.
 
     Columns: the offset (exact: ``repr`` of each float), ``predicted_stable``, ``held_0`` …
-    ``held_3`` and ``combined_1`` (1 held, 0 dropped, empty without an individual policy).
+    ``held_3`` and ``combined_1`` (1 held, 0 dropped, empty without the policy).
     """
     buf = io.StringIO()
     writer = csv.writer(buf)
@@ -170,8 +179,12 @@ def write_outcomes(outcomes: EvalOutcomes, name: str, folder: Path) -> Path:
                      "combined_1"])
     for o, p, h, c in zip(*outcomes, strict=True):
         writer.writerow([*(repr(float(v)) for v in o), int(p),
-                         *("" if np.isnan(v) else int(v) for v in h), int(c)])
+                         *(_cell(v) for v in h), _cell(c)])
     return atomic_write_text(Path(folder) / "grasps" / f"{name}.csv", buf.getvalue())
+
+
+def _cell(v: float) -> str | int:
+    return "" if np.isnan(v) else int(v)
 
 
 def read_outcomes(folder: Path, name: str) -> EvalOutcomes:

@@ -1,6 +1,8 @@
 """The evaluation: how an individual policy acts (sampled, the seed's, or by its mean), and
 its per-grasp outcomes compared grasp by grasp."""
 
+import re
+
 import numpy as np
 import pytest
 
@@ -68,8 +70,11 @@ def _outcomes(rng, n=40, individual=True):
 
 def test_per_grasp_outcomes_round_trip_exactly_and_give_the_row(tmp_path):
     rng = np.random.default_rng(5)
-    for name, individual in (("cylinder", True), ("novel", False)):
+    for name, individual, combined in (("cylinder", True, True), ("box", True, False),
+                                       ("novel", False, True)):
         out = _outcomes(rng, individual=individual)
+        if not combined:  # eval --individual-only
+            out = out._replace(combined=np.full(len(out.offsets), np.nan))
         write_outcomes(out, name, tmp_path)
         back = read_outcomes(tmp_path, name)
         for x, y in zip(out, back, strict=True):
@@ -78,12 +83,15 @@ def test_per_grasp_outcomes_round_trip_exactly_and_give_the_row(tmp_path):
         assert row["after_0"] == out.held[:, 0].mean()
         assert row["predictor_accuracy"] == np.mean(out.predicted == out.held[:, 0])
         assert np.isnan(row["after_1"]) != individual
+        assert np.isnan(row["combined_1"]) != combined
     assert read_rows(tmp_path) == []  # the per-grasp files are not Table 1 rows
     write_row(table_row(out), "novel", tmp_path)
+    write_row(table_row(read_outcomes(tmp_path, "box")), "box", tmp_path)
+    assert re.search(r"\| box \| 40 \|( [0-9.]+ \|){4} – \|", markdown_table(read_rows(tmp_path)))
     assert f"| novel | 40 | {100 * out.held[:, 0].mean():.1f} | – |" in markdown_table(
         read_rows(tmp_path))
-    with pytest.raises(FileNotFoundError, match="'box'"):
-        read_outcomes(tmp_path, "box")
+    with pytest.raises(FileNotFoundError, match="'ball'"):
+        read_outcomes(tmp_path, "ball")
     assert table_order(["zeta", "novel", "alpha", "ball", "cylinder"]) == [
         "cylinder", "ball", "novel", "alpha", "zeta"]
 
@@ -124,3 +132,55 @@ def test_compare_prints_the_paired_table(tmp_path, capsys):
     assert "| cylinder | after_3 |" in table and "only new holds" in table
     with pytest.raises(SystemExit, match="no per-grasp outcomes"):
         main(["regrasp", "compare", str(tmp_path / "A"), str(tmp_path)])
+
+
+def _always_unstable_model(rng, components):
+    """A grasp model of random descriptors' PCA that calls every grasp unstable."""
+    from regrasp.model import GraspModel
+    from regrasp.sthmp import STHMPConfig
+
+    cfg = STHMPConfig(atoms=20, ksvd_iterations=3, training_patches=2000)
+    D = rng.normal(size=(16, 20))
+    D /= np.linalg.norm(D, axis=0)
+    dim = 2 * 20 * 14 * 31
+    return GraspModel(cfg, D, np.zeros(dim), -1.0, np.zeros(dim),
+                      1e-3 * rng.normal(size=(components, dim)), np.zeros(components))
+
+
+def test_an_evaluation_without_the_combined_policy_holds_the_same_individual_outcomes():
+    """Real grasps of the box: every grasp is called unstable, so each runs the whole chain of
+    three sampled regrasps (and the combined regrasp). Leaving the combined policy out must
+    not move one individual outcome nor draw one sample less: its column alone goes NaN."""
+    from regrasp.combined import CombinedPolicy
+    from regrasp.config import ObjectSettings, RegraspConfig
+    from regrasp.distill import TanhNet
+    from regrasp.evaluate import evaluate_object
+    from regrasp.train import TrainedObject
+
+    rng = np.random.default_rng(3)
+    own = TrainedObject("box", _always_unstable_model(rng, 5),
+                        LinearRegraspPolicy(2e-3 * rng.normal(size=30),
+                                            np.diag(np.full(6, 0.004**2)), "action"), [], 0.0)
+    net = TanhNet(0.1 * rng.normal(size=(20, 20)), np.zeros(20),
+                  2e-3 * rng.normal(size=(6, 20)), np.zeros(6))
+    combined = CombinedPolicy(_always_unstable_model(rng, 20), net, {})
+    config = RegraspConfig(objects={"box": ObjectSettings(mass=0.4)})
+    both = evaluate_object("box", config, own, combined, grasps=2, seed=5)
+    alone = evaluate_object("box", config, own, None, grasps=2, seed=5)
+    np.testing.assert_array_equal(alone.offsets, both.offsets)
+    np.testing.assert_array_equal(alone.predicted, both.predicted)
+    assert not both.predicted.any() and not np.isnan(both.held).any()
+    np.testing.assert_array_equal(alone.held, both.held)
+    assert np.isin(both.combined, [0.0, 1.0]).all() and np.isnan(alone.combined).all()
+    assert np.isnan(table_row(alone)["combined_1"])
+    with pytest.raises(ValueError, match="box: nothing to evaluate"):
+        evaluate_object("box", config, None, None, grasps=2)
+
+
+def test_individual_only_needs_each_objects_policy_and_never_a_combined_one(tmp_path):
+    with pytest.raises(SystemExit, match=r"--individual-only: no policy .*box\.pt for 'box'"):
+        main(["regrasp", "eval", "--individual-only", "--objects", "box",
+              "--policies", str(tmp_path), "--out", str(tmp_path / "eval")])
+    with pytest.raises(SystemExit):  # argparse: not both
+        main(["regrasp", "eval", "--individual-only", "--combined-only",
+              "--policies", str(tmp_path)])
