@@ -194,6 +194,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     q.add_argument("--with", dest="with_modalities", nargs="*", default=["fingers", "wrench"],
                    choices=MODALITIES[1:], help="modalities beside the tactile features in "
                    "--ceiling's second row (default: fingers wrench)")
+    q.add_argument("--policies", type=Path, nargs="+", default=[], metavar="FILE",
+                   help="trained policy files (`train`'s OBJECT.pt): the R² of each mean map's "
+                        "adjustment against the failed grasps' exact undo, beside the "
+                        "least-squares map's in sample, and its final exploration std")
     q.add_argument("--start", type=int, default=0, metavar="N",
                    help="of the data set's first N grasps, how many start with a finger inside "
                         "the object (episode.approach_clearance says where the arm starts)")
@@ -380,6 +384,8 @@ def _probe(args: argparse.Namespace, config: RegraspConfig) -> int:
     data = load_dataset(data_dir)
     if args.start:
         _probe_start(config, args.object, data, args.start)
+    if args.policies:
+        _probe_policies(args.policies, config, data)
     if not (args.components or args.simulate or args.oracle or args.ceiling):
         return 0
     model = fitted_model([data_dir], config, data_dir)
@@ -416,6 +422,36 @@ def _probe(args: argparse.Namespace, config: RegraspConfig) -> int:
     if args.ceiling:
         _probe_ceiling(args, config, model, data, failed, phi)
     return 0
+
+
+def _probe_policies(paths: list[Path], config: RegraspConfig, data: GraspDataset) -> None:
+    """Print how well each trained mean map reads the exact undo of the failed grasps (R²).
+
+    Each file is read through its own grasp model; the least-squares map of those features
+    (error known, fitted and scored on the same grasps) is the best any linear map of them
+    scores, so a map's gap to it is what its search left on the table.
+    """
+    failed = ~data.success
+    offsets = data.offset[failed]
+    k = config.reps.components
+    print(f"R² of the mean maps' adjustments against the exact undo of the {len(offsets)} failed "
+          "grasps (each map on its own grasp model's features)")
+    print("| map | x | y | z | roll | pitch | yaw | exploration std x / y / z (mm) |\n"
+          "|---|---|---|---|---|---|---|---|")
+    for path in paths:
+        if not path.is_file():
+            raise SystemExit(f"--policies: no file {path}")
+        trained = load_trained(path, config)
+        phi = trained.model.encode(data.tactile[failed])[1]
+        cov = getattr(trained.policy, "cov", None)
+        std = (" / ".join(f"{1e3 * v:.1f}" for v in np.sqrt(np.diag(cov)[:3]))
+               if cov is not None and cov.shape == (6, 6) else "–")
+        rows = {str(path): (trained.correction(phi), std),
+                f"least squares on its {k} inputs (error known)": (
+                    phi[:, :k] @ least_squares_policy(phi[:, :k], offsets).T, "–")}
+        for label, (pred, spread) in rows.items():
+            print(f"| {label} | " + " | ".join(f"{v:.2f}" for v in r2_score(pred, offsets))
+                  + f" | {spread} |")
 
 
 def _probe_ceiling(args: argparse.Namespace, config: RegraspConfig, model: GraspModel,

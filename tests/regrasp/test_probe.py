@@ -1,6 +1,14 @@
 import numpy as np
+import pytest
+import yaml
+from test_combined import _CFG, _write
+from test_predictor import _synthetic
 
 from envs.regrasp_world import compose_adjustment
+from gps_cli.main import main
+from regrasp.config import RegraspConfig
+from regrasp.model import GraspModel
+from regrasp.policy import LinearRegraspPolicy
 from regrasp.probe import (
     ORACLE_SUBSETS,
     error_r2,
@@ -10,6 +18,7 @@ from regrasp.probe import (
     r2_score,
     undo_adjustment,
 )
+from regrasp.train import TrainedObject, save_trained
 
 
 def test_undo_adjustment_returns_every_grasp_to_nominal():
@@ -55,3 +64,39 @@ def test_nonlinear_readout_reads_a_saturating_sensor_out_of_fold():
     r2 = r2_score(pred, offsets)
     assert r2[0] > 0.95 > error_r2(inputs, offsets)[0] + 0.1  # linear: 0.83
     assert np.all(r2[1:] < 0.05)
+
+
+def test_probe_policies_scores_each_mean_map_against_the_least_squares_one(tmp_path, capsys):
+    """A policy that is the least-squares map scores exactly its R²; a zero map scores ≤ 0."""
+    rng = np.random.default_rng(7)
+    data = _synthetic(n=60, seed=2)
+    data = data._replace(offset=rng.normal(0.0, [0.01, 0.01, 0.01, 0.17, 0.17, 1.0], (60, 6)))
+    _write(tmp_path / "cylinder", data)
+    model = GraspModel.fit(data, _CFG, components=20)
+    failed = ~data.success
+    phi = model.encode(data.tactile[failed])[1][:, :5]
+    W = least_squares_policy(phi, data.offset[failed])
+    config = RegraspConfig(features=_CFG)
+    for name, mean in (("ls", W.ravel()), ("zero", np.zeros(30))):
+        policy = LinearRegraspPolicy(mean, np.diag(np.full(6, 0.004**2)), "action")
+        save_trained(TrainedObject("cylinder", model, policy, [], 0.0), tmp_path / f"{name}.pt",
+                     config)
+    cfg = tmp_path / "cfg.yaml"
+    cfg.write_text(yaml.safe_dump({"features": {"atoms": 20, "ksvd_iterations": 3,
+                                                "training_patches": 2000}}))
+    probe = ["regrasp", "--config", str(cfg), "probe", "--object", "cylinder", "--data",
+             str(tmp_path / "cylinder"), "--components", "--policies"]
+    assert main([*probe, str(tmp_path / "ls.pt"), str(tmp_path / "zero.pt")]) == 0
+    out = capsys.readouterr().out
+
+    def row(label):
+        (line,) = [ln for ln in out.splitlines() if ln.startswith(f"| {label} |")]
+        return line
+
+    expected = " | ".join(f"{v:.2f}" for v in r2_score(phi @ W.T, data.offset[failed]))
+    assert row(str(tmp_path / "ls.pt")).endswith(f"| {expected} | 4.0 / 4.0 / 4.0 |")
+    assert out.count(f"| least squares on its 5 inputs (error known) | {expected} | – |") == 2
+    zero = [float(v) for v in row(str(tmp_path / "zero.pt")).split("|")[2:8]]
+    assert max(zero) <= 0.0
+    with pytest.raises(SystemExit, match="--policies: no file"):
+        main([*probe, str(tmp_path / "missing.pt")])
