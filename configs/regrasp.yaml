@@ -4,7 +4,7 @@ episode:
   shake_cycles: 2
   # a length in metres: start the approach with every finger that far from the object, not
   # teleported to the pre-grasp pose (where a finger starts inside the cylinder or the box in
-  # 38-46 % of grasps); harder and not re-based yet (docs/regrasp.md round 8)
+  # 38-46 % of grasps); harder and not re-based yet (docs/regrasp-rounds.md round 8)
   approach_clearance: null
 objects:
   cylinder: {mass: 0.25, grip_force: 16.0, friction: 0.5}
@@ -15,25 +15,25 @@ features:
   atoms: 100
   sparsity: 4
 # REPS explores in the adjustment (contextual REPS; measured better than the seed's search
-# over the 30 weights, "parameter": docs/regrasp.md); 10 updates of 100 regrasps.
+# over the 30 weights, "parameter": docs/regrasp-rounds.md round 3); 10 updates of 100 regrasps.
 reps:
   epsilon: 1.0
   updates: 10
   samples_per_update: 100
   exploration: action
-  # true: affine policy W [phi; 1] (36 weights), measured in docs/regrasp.md round 5 (box +7
+  # true: affine policy W [phi; 1] (36 weights), measured in docs/regrasp-rounds.md round 5 (box +7
   # points after one regrasp, cylinder -4); false is the seed's linear 30-weight map.
   bias: false
   # K > 1: a mixture of K maps refitted by EM (needs exploration: action). With bias: true it
-  # learned the box's -46 deg turn but held 59-63 % after one regrasp (docs/regrasp.md round 6).
+  # learned the box's -46 deg turn but held 59-63 % after one regrasp (docs/regrasp-rounds.md round 6).
   modes: 1
   # L > 1: each update's fit also rereads the L-1 batches before it. reuse 3 held 79.0 % of
-  # cylinder grasps after one regrasp by the mean, 75.7 % sampled (docs/regrasp.md round 14).
+  # cylinder grasps after one regrasp by the mean, 75.7 % sampled (docs/regrasp-rounds.md round 14).
   reuse: 1
   # linear | quadratic: contextual REPS, each regrasp's reward measured against a value
   # baseline V(phi) fitted in the dual (Deisenroth et al. 2013 sec. 2.4.3); none: the seed's.
   # quadratic held 80.7 / 87.7 / 93.3 % of cylinder grasps after 1 / 2 / 3 regrasps by the
-  # mean, against 79.3 / 85.3 / 89.0 % (docs/regrasp.md round 15). samples_per_update: 200
+  # mean, against 79.3 / 85.3 / 89.0 % (docs/regrasp-rounds.md round 15). samples_per_update: 200
   # with min_std: 0.3 (a floor on the exploration) held 81.7 / 91.0 / 92.7 %, and 82.3 / 89.3 /
   # 92.0 % with seed: 1 (sampled, eval --act sample: 77.7 and 74.7 % after one regrasp); with
   # baseline: quadratic as well, 80.3 / 88.0 / 90.7 % (round 16).
@@ -43,8 +43,8 @@ reps:
 odd_window: 1.0
 # distill.transfer_data {OBJECT: FOLDER} (more transfer grasps) and distill.teacher_inputs: true
 # (the net also reads each teacher's 5 inputs) raise the fit's test R2 0.57 -> 0.67 and leave
-# the combined policy within noise (docs/regrasp.md round 7): both left at their defaults.
+# the combined policy within noise (docs/regrasp-rounds.md round 7): both left at their defaults.
 # distill.targets: search fits the results of `gps regrasp search` (per-grasp tries around
-# each teacher, paid by the REPS reward; docs/regrasp.md round 11) instead of the teachers.
+# each teacher, paid by the REPS reward; docs/regrasp-rounds.md round 11) instead of the teachers.
 # The shipped table keeps the seed's method, the teachers.
 seed: 0

@@ -10,7 +10,7 @@ then NaN and the other's outcomes are unchanged, grasp for grasp.
 
 With ``act="mean"`` the individual policy acts by its mean map instead, as the combined
 policy does: the learned policy without REPS's exploration noise. The seed samples; the mean
-tells what the learned map itself recovers (``docs/regrasp.md``, round 13).
+tells what the learned map itself recovers (``docs/regrasp-rounds.md``, round 13).
 
 Beside each object's row, every grasp's outcomes are kept (:class:`EvalOutcomes`, written to
 ``grasps/NAME.csv``). The random grasps depend on the seed only, so two evaluations with the

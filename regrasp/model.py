@@ -10,15 +10,15 @@ between its fingers, which swaps the pads (:func:`~envs.tactile.mirror_pads`) an
 sign of the y, roll and yaw adjustments. The largest principal components of the descriptors
 are all even under that reflection (total load, where across the pads the object sits), so a
 linear policy on them cannot output an odd adjustment such as the closing-direction error
-(out-of-fold R² ≈ 0, ``docs/regrasp.md``). With ``antisymmetric_share = s`` the features are
-instead the principal components of the even part ``(x + x̃)/2`` and of the odd part
+(out-of-fold R² ≈ 0, ``docs/regrasp-rounds.md`` round 4). With ``antisymmetric_share = s``
+the features are instead the principal components of the even part ``(x + x̃)/2`` and of the odd part
 ``(x − x̃)/2`` of each descriptor ``x`` and its mirror image's ``x̃``, interleaved so that the
 first ``k`` features hold ``round(s·k)`` odd ones (3 + 2 of 5 and 12 + 8 of 20 at s = 0.4);
 ``s = 0`` is the seed's plain PCA. With ``odd_window = f < 1`` the odd axes read only the
 temporal-pyramid cells within the first ``f`` of the sensing window
 (:func:`~regrasp.sthmp.early_cells`): which pad touches first tells the closing-direction
 error, and once the closing has centred the object between the pads the odd part holds
-little but noise (``docs/regrasp.md``, round 5).
+little but noise (``docs/regrasp-rounds.md``, round 5).
 
 Its state is plain tensors, so it saves with ``torch.save`` and loads with
 ``weights_only=True``; prediction and projection are numpy, no sklearn object is kept.

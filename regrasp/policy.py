@@ -4,7 +4,7 @@ A policy maps ``(x, y, z, α, β, γ) = W φ`` (seed 000 eq. 1), ``W`` 6 × 5, �
 PCA components of the ST-HMP features of the failed grasp (whitened). With ``bias`` the map
 is affine, ``W [φ; 1]`` (36 weights): the features are zero-mean, so only a constant input
 can say "turn the hand by 45°", which the box needs and its touch cannot tell
-(``docs/regrasp.md``, round 5). The seed explores with
+(``docs/regrasp-rounds.md``, round 5). The seed explores with
 a Gaussian N(μ, Σ) over θ, W's 30 weights; ``exploration="action"`` adds Gaussian noise to
 the adjustment instead (contextual REPS). The adjustment is made in that grasp's hand frame
 (:func:`~envs.regrasp_world.compose_adjustment`). Rewards (seed 001 §V-B): 0 the regrasp is
@@ -171,7 +171,7 @@ class MixtureRegraspPolicy:
     ``Wₖ u + ε``, ε ~ N(0, Σ) (the modes share Σ); the update
     (:func:`~gps.reps.reps_mixture_update`) refits the mixture to the REPS-weighted
     adjustments by EM. A failed box grasp near its diagonal is recovered by a 45° turn either
-    way; one Gaussian rewarded on both sides averages the turns to none (``docs/regrasp.md``,
+    way; one Gaussian rewarded on both sides averages the turns to none (``docs/regrasp-rounds.md``,
     round 5), a mode can keep one (round 6: the box's modes learned −46°, though that did not
     recover more grasps). The mean policy (:meth:`act`, what is distilled) is the most
     probable mode's map: the mixture's mean would be that average again.
