@@ -36,7 +36,9 @@ reps:
   # mean, against 79.3 / 85.3 / 89.0 % (docs/regrasp-rounds.md round 15). samples_per_update: 200
   # with min_std: 0.3 (a floor on the exploration) held 81.7 / 91.0 / 92.7 %, and 82.3 / 89.3 /
   # 92.0 % with seed: 1 (sampled, eval --act sample: 77.7 and 74.7 % after one regrasp); with
-  # baseline: quadratic as well, 80.3 / 88.0 / 90.7 % (round 16).
+  # baseline: quadratic as well, 80.3 / 88.0 / 90.7 % (round 16). min_std: 0.3 for every
+  # object, with samples_per_update: 200 or updates: 20, lifts the ball 5-10 points by the
+  # mean and costs the combined policy 2.7-8.0 points on the box (round 17): off.
   baseline: none
 # < 1: the mirror-odd inputs read only that first share of the sensing window; 0.25 gave the
 # cylinder 78.3 % after one regrasp against 80.0 % (round 6).
