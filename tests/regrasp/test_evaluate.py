@@ -5,10 +5,15 @@ import re
 
 import numpy as np
 import pytest
+from test_model_and_runner import random_grasp_model
 
 from gps_cli.main import main
+from regrasp.combined import CombinedPolicy
+from regrasp.config import ObjectSettings, RegraspConfig
+from regrasp.distill import TanhNet
 from regrasp.evaluate import (
     EvalOutcomes,
+    evaluate_object,
     individual_adjustments,
     markdown_table,
     paired_comparison,
@@ -20,6 +25,7 @@ from regrasp.evaluate import (
     write_row,
 )
 from regrasp.policy import LinearRegraspPolicy, MixtureRegraspPolicy
+from regrasp.train import TrainedObject
 
 
 def _policy(rng, cov_std=0.01):
@@ -134,36 +140,18 @@ def test_compare_prints_the_paired_table(tmp_path, capsys):
         main(["regrasp", "compare", str(tmp_path / "A"), str(tmp_path)])
 
 
-def _always_unstable_model(rng, components):
-    """A grasp model of random descriptors' PCA that calls every grasp unstable."""
-    from regrasp.model import GraspModel
-    from regrasp.sthmp import STHMPConfig
-
-    cfg = STHMPConfig(atoms=20, ksvd_iterations=3, training_patches=2000)
-    D = rng.normal(size=(16, 20))
-    D /= np.linalg.norm(D, axis=0)
-    dim = 2 * 20 * 14 * 31
-    return GraspModel(cfg, D, np.zeros(dim), -1.0, np.zeros(dim),
-                      1e-3 * rng.normal(size=(components, dim)), np.zeros(components))
-
-
 def test_an_evaluation_without_the_combined_policy_holds_the_same_individual_outcomes():
     """Real grasps of the box: every grasp is called unstable, so each runs the whole chain of
     three sampled regrasps (and the combined regrasp). Leaving the combined policy out must
     not move one individual outcome nor draw one sample less: its column alone goes NaN."""
-    from regrasp.combined import CombinedPolicy
-    from regrasp.config import ObjectSettings, RegraspConfig
-    from regrasp.distill import TanhNet
-    from regrasp.evaluate import evaluate_object
-    from regrasp.train import TrainedObject
-
     rng = np.random.default_rng(3)
-    own = TrainedObject("box", _always_unstable_model(rng, 5),
+    own = TrainedObject("box", random_grasp_model(rng, -1.0, components=5, scale=1e-3),
                         LinearRegraspPolicy(2e-3 * rng.normal(size=30),
                                             np.diag(np.full(6, 0.004**2)), "action"), [], 0.0)
     net = TanhNet(0.1 * rng.normal(size=(20, 20)), np.zeros(20),
                   2e-3 * rng.normal(size=(6, 20)), np.zeros(6))
-    combined = CombinedPolicy(_always_unstable_model(rng, 20), net, {})
+    combined = CombinedPolicy(random_grasp_model(rng, -1.0, components=20, scale=1e-3), net,
+                              {})
     config = RegraspConfig(objects={"box": ObjectSettings(mass=0.4)})
     both = evaluate_object("box", config, own, combined, grasps=2, seed=5)
     alone = evaluate_object("box", config, own, None, grasps=2, seed=5)

@@ -18,6 +18,22 @@ from regrasp.sthmp import STHMPConfig
 from regrasp.train import load_checkpoint, save_checkpoint
 
 _CFG = STHMPConfig(atoms=20, ksvd_iterations=3, training_patches=2000)
+_DIM = 2 * 20 * 14 * 31
+"""Descriptor size of ``_CFG`` on the (7, 8) tactile image."""
+
+
+def random_grasp_model(rng, bias, basis=None, components=3, scale=1.0):
+    """A grasp model of a random unit-norm dictionary whose SVM is the constant ``bias``.
+
+    ``bias > 0`` calls every grasp stable, ``< 0`` unstable. The PCA is ``basis`` (C, D), or
+    without one a Gaussian ``components × D`` of std ``scale``, drawn after the dictionary.
+    """
+    D = rng.normal(size=(16, 20))
+    D /= np.linalg.norm(D, axis=0)
+    if basis is None:
+        basis = scale * rng.normal(size=(components, _DIM))
+    return GraspModel(_CFG, D, np.zeros(_DIM), bias, np.zeros(_DIM), basis,
+                      np.zeros(len(basis)))
 
 
 def test_model_predicts_and_survives_a_weights_only_round_trip():
@@ -99,12 +115,7 @@ def test_a_pca_larger_than_the_data_set_is_refused_by_name(share):
 
 @pytest.mark.parametrize("bias, shaken", [(1.0, True), (-1.0, False)])
 def test_runner_shakes_only_grasps_called_stable(bias, shaken):
-    rng = np.random.default_rng(0)
-    D = rng.normal(size=(16, 20))
-    D /= np.linalg.norm(D, axis=0)
-    dim = 2 * 20 * 14 * 31
-    model = GraspModel(_CFG, D, np.zeros(dim), bias, np.zeros(dim), np.eye(3, dim),
-                       np.zeros(3))
+    model = random_grasp_model(np.random.default_rng(0), bias, np.eye(3, _DIM))
     config = EpisodeConfig(object="box", mass=0.4, grip_force=16.0, friction=0.5)
     with GraspRunner(config, {"m": model}, "m") as runner:
         (result,) = runner.run(np.zeros((1, 6)), "if_stable")
@@ -114,11 +125,7 @@ def test_runner_shakes_only_grasps_called_stable(bias, shaken):
 
 def test_runner_workers_return_each_grasp_in_order():
     rng = np.random.default_rng(0)
-    D = rng.normal(size=(16, 20))
-    D /= np.linalg.norm(D, axis=0)
-    dim = 2 * 20 * 14 * 31
-    model = GraspModel(_CFG, D, np.zeros(dim), 1.0, np.zeros(dim),
-                       rng.normal(size=(3, dim)), np.zeros(3))
+    model = random_grasp_model(rng, 1.0)
     config = EpisodeConfig(object="box", mass=0.4, grip_force=16.0, friction=0.5)
     offsets = rng.normal(0.0, [0.01, 0.01, 0.01, 0.17, 0.17, 1.0], (4, 6))
     with GraspRunner(config, {"m": model}, "m") as runner:
