@@ -132,6 +132,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         "distill.search_centre; none: nearest the search's prior)")
     d.add_argument("--out", type=Path, default=None,
                    help="combined policy file (default POLICIES/combined.pt)")
+    d.add_argument("--seed", type=int, default=None,
+                   help="seed of the split and the network's initial weights, nothing else "
+                        "(default: config distill.seed, else the run's seed); several seeds "
+                        "measure the spread over distillations of one teacher set")
     d.add_argument("--undo", nargs="+", default=None, choices=ADJUSTMENT_AXES,
                    help="the undo's components to fit: with --targets undo the others are "
                         "zero, with mixed the teachers' (default: config "
@@ -228,7 +232,8 @@ def run(args: argparse.Namespace) -> int:
                 transfer_data=_pairs(args.transfer_data, "--transfer-data")
                 if args.transfer_data else config.distill.transfer_data,
                 search_data=tuple(args.search_data or config.distill.search_data),
-                search_centre=str(args.centre) if args.centre else config.distill.search_centre))
+                search_centre=str(args.centre) if args.centre else config.distill.search_centre,
+                seed=config.distill.seed if args.seed is None else args.seed))
         except ValueError as err:  # the flags are the user's input: its message, no traceback
             raise SystemExit(str(err)) from None
         trained = ({n: load_trained(args.policies / f"{n}.pt", config)

@@ -164,16 +164,18 @@ def distill(trained: dict[str, TrainedObject], data_root: Path, config: RegraspC
     X, Y = transfer_set(trained, datasets, general, k, cfg.targets, cfg.undo_dims, searched)
     # the undo's components left out are zero by definition: the net is not fitted to them
     fitted = list(cfg.undo_dims) if cfg.targets == "undo" else list(range(Y.shape[1]))
-    split = split_transfer_set(X, Y[:, fitted], cfg, seed=config.seed)
+    seed = config.seed if cfg.seed is None else cfg.seed
+    split = split_transfer_set(X, Y[:, fitted], cfg, seed=seed)
     report: dict[str, float] = {"examples": float(len(X)), "test": float(len(split.X_test)),
+                                "seed": float(seed),
                                 "target_ms": float(np.mean(split.Y_test**2))}
     nets = {}
     for name, fitter in (("adam", fit_adam), ("lm", fit_lm)):
         start = time.perf_counter()
         if cfg.standardize_targets:
-            nets[name], steps = fit_standardized(fitter, split, cfg, seed=config.seed)
+            nets[name], steps = fit_standardized(fitter, split, cfg, seed=seed)
         else:
-            nets[name], steps = fitter(split, cfg, seed=config.seed)
+            nets[name], steps = fitter(split, cfg, seed=seed)
         report[f"{name}_seconds"] = time.perf_counter() - start
         report[f"{name}_steps"] = float(steps)
         test_se = (nets[name](split.X_test) - split.Y_test)**2

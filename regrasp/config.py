@@ -161,6 +161,11 @@ class DistillConfig:
     training object (``targets: search``). Several folders (searches of the same grasps,
     e.g. MDGPS's iterations) are fitted as one: each grasp's tries side by side, centred on
     the first folder's prior (:func:`~regrasp.search.merge_searches`)."""
+    seed: int | None = None
+    """Seed of the transfer set's train / validation / test split and of the network's
+    initial weights; None: the run's ``seed``. Another value re-draws only the distillation
+    (the grasp models, whose dictionary the run's seed also draws, stay the same), to measure
+    how far a combined policy's success spreads over distillations of one teacher set."""
     search_centre: str | None = None
     """A combined policy file whose corrections centre the choice among each grasp's tries
     (:func:`~regrasp.search.search_targets`): MDGPS's step towards the global policy, re-using

@@ -51,6 +51,26 @@ def test_transfer_data_takes_the_failed_grasps_of_the_named_collection(tmp_path)
     np.testing.assert_array_equal(more.model.phi(X), own.model.phi(X))
 
 
+def test_distill_seed_redraws_the_split_and_the_net_and_nothing_else(tmp_path):
+    _write(tmp_path / "cylinder", _synthetic(n=80, seed=0))
+    fast = DistillConfig(hidden=3, iterations=200, patience=100, lm_max_nfev=5,
+                         training_objects=("cylinder",), targets="undo")
+    config = RegraspConfig(features=_CFG, antisymmetric_share=0.0, distill=fast, seed=2)
+
+    def with_seed(seed):
+        return distill({}, tmp_path, dataclasses.replace(
+            config, distill=dataclasses.replace(fast, seed=seed)))
+
+    run, same, other = with_seed(None), with_seed(2), with_seed(7)
+    assert run.report["seed"] == same.report["seed"] == 2 and other.report["seed"] == 7
+    np.testing.assert_array_equal(run.net.W1, same.net.W1)  # None: the run's seed
+    assert not np.allclose(run.net.W1, other.net.W1)
+    assert run.report["adam_test_mse"] != other.report["adam_test_mse"]  # another test part
+    # the general grasp model (the run's seed draws its dictionary) is untouched
+    X = run.model.descriptors(_synthetic(n=5, seed=9).tactile)
+    np.testing.assert_array_equal(other.model.phi(X), run.model.phi(X))
+
+
 def test_transfer_data_for_an_object_not_distilled_is_refused_by_name():
     with pytest.raises(ValueError, match=r"distill.transfer_data names \['novel'\]"):
         DistillConfig(transfer_data={"novel": "novel-big"})
