@@ -213,14 +213,13 @@ def run(args: argparse.Namespace) -> int:
     config = load_yaml(RegraspConfig, args.config)
     if args.action == "train":
         if args.updates is not None:
-            config = dataclasses.replace(config, reps=dataclasses.replace(config.reps,
-                                                                          updates=args.updates))
+            config = config.with_reps(args.object, updates=args.updates)
         learned = train_object(args.object, config, args.data or Path("runs/regrasp") /
                                args.object, grasps=args.grasps, workers=args.workers,
                                checkpoint_path=args.out / f"{args.object}.reps.pt")
         save_trained(learned, args.out / f"{args.object}.pt", config)
         plot_curve(learned.curve, args.object, args.out / f"{args.object}-curve.png",
-                   config.reps.samples_per_update)
+                   config.reps_for(args.object).samples_per_update)
         print(f"{args.object}: rewards {[round(r, 3) for r in learned.curve]}, "
               f"{learned.seconds:.0f} s -> {args.out / (args.object + '.pt')}")
         return 0

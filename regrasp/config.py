@@ -4,9 +4,11 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass, field
+from typing import Any
 
 from envs.regrasp_world import EpisodeConfig
 from gps.reps import BASELINES
+from gps.utils.config import ConfigError, from_dict, to_dict
 from regrasp.sthmp import STHMPConfig
 
 __all__ = ["ADJUSTMENT_AXES", "EXPLORATIONS", "TARGETS", "DistillConfig", "ObjectSettings",
@@ -244,6 +246,11 @@ class RegraspConfig:
     (:mod:`regrasp.model`); 1 reads all of it."""
     reps: REPSRunConfig = field(default_factory=REPSRunConfig)
     """Policy search."""
+    object_reps: dict[str, dict[str, Any]] = field(default_factory=dict)
+    """Per object, the ``reps`` keys whose values differ from ``reps`` for that object's
+    search (:meth:`reps_for`), e.g. ``{ball: {min_std: 0.3}}``: one object's teacher can use
+    a setting that helps it without changing the others. ``components`` cannot differ (the
+    combined policy and the probes read one input count for every teacher)."""
     distill: DistillConfig = field(default_factory=DistillConfig)
     """Distillation into the combined policy."""
     search: SearchConfig = field(default_factory=SearchConfig)
@@ -257,6 +264,31 @@ class RegraspConfig:
                              f"{self.antisymmetric_share}")
         if not 0.0 < self.odd_window <= 1.0:
             raise ValueError(f"odd_window must be in (0, 1], got {self.odd_window}")
+        for name, changes in self.object_reps.items():
+            if not isinstance(changes, dict):
+                raise ValueError(f"object_reps.{name} must be a mapping of reps keys, got "
+                                 f"{changes!r}")
+            if "components" in changes:
+                raise ValueError(f"object_reps.{name}.components: every teacher reads "
+                                 f"reps.components ({self.reps.components}) inputs; set it "
+                                 "in reps")
+            try:
+                self.reps_for(name)
+            except ConfigError as err:  # as a ValueError, so that load_yaml names the file
+                raise ValueError(str(err)) from None
+
+    def reps_for(self, name: str) -> REPSRunConfig:
+        """The REPS settings of object ``name``: ``reps`` with ``object_reps[name]`` on top."""
+        changes = self.object_reps.get(name)
+        if not changes:
+            return self.reps
+        return from_dict(REPSRunConfig, {**to_dict(self.reps), **changes},
+                         prefix=f"object_reps.{name}")
+
+    def with_reps(self, name: str, **changes: Any) -> RegraspConfig:
+        """This config with ``changes`` to object ``name``'s REPS settings (over its own)."""
+        return dataclasses.replace(self, object_reps={
+            **self.object_reps, name: {**self.object_reps.get(name, {}), **changes}})
 
     def episode_for(self, name: str) -> EpisodeConfig:
         """The episode config of object ``name``."""

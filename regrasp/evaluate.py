@@ -104,7 +104,7 @@ def evaluate_object(name: str, config: RegraspConfig, trained: TrainedObject | N
 
     Args:
         name: Object.
-        config: Run config (episode, ``reps.max_regrasps``, at most 3).
+        config: Run config (episode, the object's ``reps.max_regrasps``, at most 3).
         trained: The object's own policy and grasp model, or None (the novel object: the
             ``held`` columns after k ≥ 1 are NaN).
         combined: The combined policy and its general grasp model, or None (its column is
@@ -120,9 +120,10 @@ def evaluate_object(name: str, config: RegraspConfig, trained: TrainedObject | N
     if trained is None and combined is None:
         raise ValueError(f"{name}: nothing to evaluate (neither an individual nor a combined "
                          "policy)")
-    if config.reps.max_regrasps > 3:
-        raise ValueError(f"reps.max_regrasps={config.reps.max_regrasps}: Table 1 has columns "
-                         "for up to 3 regrasps")
+    max_regrasps = config.reps_for(name).max_regrasps
+    if max_regrasps > 3:
+        raise ValueError(f"{name}: reps.max_regrasps={max_regrasps}: Table 1 has columns for "
+                         "up to 3 regrasps")
     episode = config.episode_for(name)
     models = combined.models() if combined is not None else {}
     if trained is not None:
@@ -152,7 +153,7 @@ def evaluate_object(name: str, config: RegraspConfig, trained: TrainedObject | N
         current = held0.copy()
         chains = {i: (offsets[i], first[i]) for i in np.flatnonzero(~verdict)}
         for r in range(1, 4):
-            ids = list(chains) if r <= config.reps.max_regrasps else []
+            ids = list(chains) if r <= max_regrasps else []
             if ids:
                 own = np.array([chains[i][1].phi["own"] for i in ids])
                 moved = compose_adjustment(np.array([chains[i][0] for i in ids]),

@@ -61,22 +61,23 @@ def train_object(name: str, config: RegraspConfig, data_dir: Path, grasps: int =
 
     Args:
         name: Object name.
-        config: Run config (``reps`` for the search, ``distill.components`` PCA components).
+        config: Run config (:meth:`~regrasp.config.RegraspConfig.reps_for` ``name`` for the
+            search, ``distill.components`` PCA components).
         data_dir: The object's data set folder; ``grasps`` are collected there if empty.
         grasps: Size of a data set collected here.
         workers: Simulator processes.
         log: Print one line per REPS update.
         checkpoint_path: Written atomically after every REPS update (policy, curve, the
             batches ``reps.reuse`` refits, both generators); when it exists the search
-            resumes from it, and with a larger ``config.reps.updates`` a finished search
-            goes on.
+            resumes from it, and with more REPS updates a finished search goes on.
     """
     start = time.perf_counter()
     episode = config.episode_for(name)
     if not any(Path(data_dir).glob("chunk-*.npz")):
         collect(episode, grasps, data_dir, seed=config.seed, workers=workers)
     model = fitted_model([data_dir], config, data_dir)
-    k = config.reps.components
+    reps = config.reps_for(name)
+    k = reps.components
     grasp_rng = np.random.default_rng([config.seed, 1])
     policy_rng = np.random.default_rng([config.seed, 2])
     noise = np.asarray(episode.noise_std)
@@ -95,11 +96,11 @@ def train_object(name: str, config: RegraspConfig, data_dir: Path, grasps: int =
 
         def progress(update: int, reward: float) -> None:
             if log:
-                print(f"{name}: update {update + 1}/{config.reps.updates} mean reward "
+                print(f"{name}: update {update + 1}/{reps.updates} mean reward "
                       f"{reward:.3f} ({time.perf_counter() - start:.0f} s)", flush=True)
 
         policy, curve = learn_policy(grasp, lambda n: grasp_rng.normal(0.0, noise, (n, 6)),
-                                     config.reps, policy_rng, progress, start_state,
+                                     reps, policy_rng, progress, start_state,
                                      checkpoint)
     return TrainedObject(name, model, policy, curve, time.perf_counter() - start)
 
@@ -175,7 +176,7 @@ def save_trained(trained: TrainedObject, path: Path, config: RegraspConfig) -> N
     """Write a trained object atomically (plain tensors, ``weights_only`` loadable)."""
     state = {"name": trained.name, "model": trained.model.state_dict(),
              **trained.policy.state_dict(), "curve": list(trained.curve),
-             "seconds": trained.seconds, "reps": to_dict(config.reps)}
+             "seconds": trained.seconds, "reps": to_dict(config.reps_for(trained.name))}
     atomic_torch_save(path, state)
 
 

@@ -1,13 +1,17 @@
 """A trained object's file: policy, learning curve and batch size come back as saved."""
 
+import dataclasses
+
 import numpy as np
+import pytest
 from test_combined import _CFG
 from test_predictor import _synthetic
 
+from gps.utils.config import ConfigError, load_yaml
 from regrasp.config import RegraspConfig, REPSRunConfig
 from regrasp.model import GraspModel
 from regrasp.policy import LinearRegraspPolicy
-from regrasp.train import TrainedObject, load_curve, load_trained, save_trained
+from regrasp.train import TrainedObject, load_curve, load_trained, save_trained, train_object
 
 
 def test_trained_file_gives_back_its_policy_curve_and_regrasps_per_update(tmp_path):
@@ -23,3 +27,40 @@ def test_trained_file_gives_back_its_policy_curve_and_regrasps_per_update(tmp_pa
     again = load_trained(path, RegraspConfig(features=_CFG))
     np.testing.assert_array_equal(again.policy.W, policy.W)
     assert again.curve == [0.1, 0.4, 0.45] and again.name == "cylinder"
+
+
+def test_object_reps_changes_one_objects_search_and_names_a_bad_key(tmp_path):
+    path = tmp_path / "run.yaml"
+    path.write_text("reps: {updates: 10, min_std: 0.001}\n"
+                    "object_reps: {ball: {min_std: 0.3, samples_per_update: 200}}\n")
+    config = load_yaml(RegraspConfig, path)
+    assert config.reps_for("ball") == dataclasses.replace(config.reps, min_std=0.3,
+                                                          samples_per_update=200)
+    assert config.reps_for("box") == config.reps and config.reps_for("ball").updates == 10
+    longer = config.with_reps("ball", updates=20)
+    assert longer.reps_for("ball").updates == 20 and longer.reps_for("ball").min_std == 0.3
+    assert config.reps_for("ball").updates == 10  # frozen: the original is unchanged
+    for text, message in [
+        ("{ball: {min_sd: 0.3}}", r"run\.yaml: unknown config key 'object_reps\.ball\.min_sd'"),
+        ("{ball: {updates: many}}", r"'object_reps\.ball\.updates' must be an integer, got 'many'"),
+        ("{ball: {exploration: grid}}", r"reps\.exploration must be 'parameter' or 'action'"),
+        ("{ball: {components: 8}}", r"object_reps\.ball\.components: every teacher reads"),
+        ("{ball: 0.3}", r"object_reps\.ball must be a mapping"),
+    ]:
+        path.write_text(f"object_reps: {text}\n")
+        with pytest.raises(ConfigError, match=message):
+            load_yaml(RegraspConfig, path)
+
+
+def test_training_runs_the_objects_own_reps_settings_in_the_simulator(tmp_path):
+    # the run's reps would take 10 updates of 100 regrasps; the cylinder's own take 1 of 4,
+    # and its file says so
+    config = RegraspConfig(features=_CFG, antisymmetric_share=0.0,
+                           reps=REPSRunConfig(updates=10, samples_per_update=100),
+                           object_reps={"cylinder": {"updates": 1, "samples_per_update": 4,
+                                                     "exploration": "action"}})
+    trained = train_object("cylinder", config, tmp_path / "cylinder", grasps=24, log=False)
+    assert len(trained.curve) == 1
+    save_trained(trained, tmp_path / "cylinder.pt", config)
+    assert load_curve(tmp_path / "cylinder.pt") == (trained.curve, 4)
+    assert trained.policy.state_dict()["exploration"] == "action"
