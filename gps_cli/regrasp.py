@@ -8,6 +8,7 @@ Subcommands:
     distill    the combined network from the trained policies (Adam via TorchPolicyOpt, LM)
     eval       seed 000 Table 1: success after 0-3 regrasps and after 1 combined regrasp
     compare    two evaluations of the same grasps, grasp by grasp (McNemar's exact test)
+    spread     Table 1's cells over replicated evaluations, two sets by Welch's t-test
     probe      how much of the grasp error the features carry (linear and nonlinear ceilings)
     curves     learning curves of several policy folders in one PNG
 """
@@ -56,6 +57,7 @@ from regrasp.probe import (
     partial_undo,
     r2_score,
 )
+from regrasp.replicates import replicate_summary, replicate_table
 from regrasp.runner import GraspRunner
 from regrasp.search import search_object
 from regrasp.train import (
@@ -174,6 +176,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     co.add_argument("--objects", nargs="+", default=None,
                     help="objects to compare (default: every one both folders hold)")
     co.add_argument("--labels", nargs=2, default=None, help="a label per folder")
+    sp = sub.add_parser("spread", help="Table 1's cells over replicated evaluations (e.g. "
+                        "distillation seeds), and two sets compared (Welch's t-test)")
+    sp.add_argument("evals", type=Path, nargs="+", metavar="EVAL",
+                    help="`eval --out` folders, one per replicate, best on the same grasps "
+                         "(the same --seed and --grasps), so that only the policies differ")
+    sp.add_argument("--vs", type=Path, nargs="+", default=None, metavar="EVAL",
+                    help="a second set's folders: the table adds its mean minus the first's "
+                         "and Welch's two-sided p over the replicates")
+    sp.add_argument("--labels", nargs="+", default=None, help="a label per set")
     cu = sub.add_parser("curves", help="learning curves of policy folders side by side")
     cu.add_argument("--policies", type=Path, nargs="+", required=True,
                     help="folders of trained policies; one line each")
@@ -261,6 +272,8 @@ def run(args: argparse.Namespace) -> int:
         return 0
     if args.action == "compare":
         return _compare(args)
+    if args.action == "spread":
+        return _spread(args)
     if args.action == "curves":
         labels = args.labels or [str(p) for p in args.policies]
         if len(labels) != len(args.policies):
@@ -345,6 +358,23 @@ def _search(args: argparse.Namespace, config: RegraspConfig) -> int:
         print(f"| {name} | {len(best)} | {100 * np.mean(result.reward[:, 0] == 1):.1f} % | "
               f"{100 * np.mean(best == 1):.1f} % | {result.reward[:, 0].mean():.3f} | "
               f"{best.mean():.3f} |", flush=True)
+    return 0
+
+
+def _spread(args: argparse.Namespace) -> int:
+    """``gps regrasp spread EVAL... [--vs EVAL...]``: replicates summarised per cell."""
+    sets = [args.evals] + ([args.vs] if args.vs else [])
+    labels = args.labels or ["A", "B"][:len(sets)]
+    if len(labels) != len(sets):
+        raise SystemExit(f"--labels: {len(labels)} given for {len(sets)} sets of evaluations")
+    missing = [str(f) for s in sets for f in s if not list(f.glob("*.csv"))]
+    if missing:
+        raise SystemExit(f"no evaluation rows (NAME.csv, written by `gps regrasp eval`) in "
+                         f"{missing[0]}")
+    rows = replicate_summary(dict(zip(labels, sets, strict=True)))
+    if not rows:
+        raise SystemExit("the sets share no object whose columns every evaluation holds")
+    print(replicate_table(rows))
     return 0
 
 

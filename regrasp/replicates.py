@@ -1,0 +1,122 @@
+"""Replicated evaluations: a Table 1 cell's spread over several runs, and two sets compared.
+
+A combined policy's success moves with the distillation (its split and initial weights,
+``distill.seed``) by more than a single evaluation's binomial error suggests (round 17: the
+box's combined column spans 61–69 % over five distillations). One evaluation per teacher set
+then cannot say whether a teacher change helps. :func:`replicate_summary` reads several
+``gps regrasp eval --out`` folders per set (each a replicate: another distillation or
+training seed, evaluated on the same grasps) and gives each Table 1 cell's mean, standard
+deviation and range over them; with two sets, the difference of their means and Welch's
+two-sided t-test over the replicates, whose variance is the replicates' own spread, not the
+grasps' (:func:`~regrasp.evaluate.paired_comparison` answers the per-grasp question for one
+pair of evaluations).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import NamedTuple
+
+import numpy as np
+from scipy.stats import ttest_ind
+
+from regrasp.evaluate import read_rows, table_order
+
+__all__ = ["RATE_COLUMNS", "CellSpread", "ReplicateRow", "replicate_summary", "replicate_table"]
+
+RATE_COLUMNS = ("after_0", "after_1", "after_2", "after_3", "combined_1")
+"""The Table 1 columns that are success rates."""
+
+
+def _rates(folders: Sequence[Path]) -> dict[str, dict[str, np.ndarray]]:
+    """Per object and rate column, one value per folder (NaN where a folder lacks it)."""
+    per_folder = [{r["object"]: r for r in read_rows(f)} for f in folders]
+    names = table_order(set().union(*per_folder))
+    return {n: {c: np.array([float(rows[n][c]) if n in rows else np.nan
+                             for rows in per_folder]) for c in RATE_COLUMNS} for n in names}
+
+
+class CellSpread(NamedTuple):
+    """One set's values of one Table 1 cell over its replicates (rates, 0–1)."""
+
+    mean: float
+    sd: float
+    """Sample standard deviation (NaN for one replicate)."""
+    low: float
+    high: float
+    n: int
+
+
+@dataclass(frozen=True)
+class ReplicateRow:
+    """A Table 1 cell over the replicates of each set, and the sets' difference."""
+
+    object: str
+    column: str
+    sets: dict[str, CellSpread]
+    difference: float = np.nan
+    """Second set's mean minus the first's (two sets only)."""
+    p: float = np.nan
+    """Welch's two-sided t-test of the two sets' replicates (NaN below two replicates per
+    set, with no spread in either, or for one set)."""
+
+
+def _spread(v: np.ndarray) -> CellSpread:
+    return CellSpread(float(v.mean()), float(v.std(ddof=1)) if len(v) > 1 else np.nan,
+                      float(v.min()), float(v.max()), len(v))
+
+
+def replicate_summary(groups: Mapping[str, Sequence[Path]]) -> list[ReplicateRow]:
+    """Each object's rate columns over the replicates of one or two sets of evaluations.
+
+    Args:
+        groups: A label per set, each with its evaluation folders (one per replicate).
+
+    Returns:
+        A row per object and rate column that every folder of every set holds.
+
+    Raises:
+        ValueError: no sets, more than two, or a set without folders.
+    """
+    if not 1 <= len(groups) <= 2:
+        raise ValueError(f"replicate_summary compares one or two sets, got {len(groups)}")
+    empty = [label for label, folders in groups.items() if not folders]
+    if empty:
+        raise ValueError(f"the set {empty[0]!r} holds no evaluation folders")
+    rates = {label: _rates(folders) for label, folders in groups.items()}
+    names = table_order(set.intersection(*(set(r) for r in rates.values())))
+    rows = []
+    for name in names:
+        for column in RATE_COLUMNS:
+            values = [rates[label][name][column] for label in groups]
+            if any(np.isnan(v).any() for v in values):
+                continue
+            row = ReplicateRow(name, column, {label: _spread(v) for label, v
+                                              in zip(groups, values, strict=True)})
+            if len(values) == 2:
+                a, b = values
+                spread = len(a) > 1 and len(b) > 1 and (np.ptp(a) > 0 or np.ptp(b) > 0)
+                row = dataclasses.replace(row, difference=float(b.mean() - a.mean()), p=float(
+                    ttest_ind(b, a, equal_var=False).pvalue) if spread else np.nan)
+            rows.append(row)
+    return rows
+
+
+def replicate_table(rows: list[ReplicateRow]) -> str:
+    """:func:`replicate_summary`'s rows as a markdown table (rates in percent)."""
+    labels = list(rows[0].sets) if rows else []
+    two = len(labels) == 2
+    lines = ["| object | column | " + " | ".join(f"{lab}: mean ± sd [min–max] (n)"
+                                                for lab in labels)
+             + (f" | {labels[1]} − {labels[0]} | Welch p |" if two else " |"),
+             "|---|---|" + "---|" * (len(labels) + 2 * two)]
+    for r in rows:
+        cells = [f"{100 * c.mean:.1f} ± {100 * c.sd:.1f} [{100 * c.low:.1f}–{100 * c.high:.1f}] "
+                 f"({c.n})" for c in r.sets.values()]
+        if two:
+            cells += [f"{100 * r.difference:+.1f}", f"{r.p:.3g}"]
+        lines.append(f"| {r.object} | {r.column} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)

@@ -1,0 +1,69 @@
+"""Replicated evaluations: a cell's spread over folders, and two sets by Welch's t-test."""
+
+import numpy as np
+import pytest
+from scipy.stats import t as student_t
+
+from gps_cli.main import main
+from regrasp.evaluate import write_row
+from regrasp.replicates import replicate_summary, replicate_table
+
+
+def _evals(root, label, combined, novel=True):
+    """One evaluation folder per box combined rate; the novel object has no own policy."""
+    folders = []
+    for i, c in enumerate(combined):
+        folder = root / f"{label}{i}"
+        row = {"grasps": 300, "after_0": 0.4, "after_1": 0.6 + 0.01 * i, "after_2": np.nan,
+               "after_3": np.nan, "combined_1": c, "predictor_accuracy": 0.9}
+        write_row(row, "box", folder)
+        if novel:
+            write_row({**row, "after_1": np.nan}, "novel", folder)
+        folders.append(folder)
+    return folders
+
+
+def _welch_p(a, b):
+    """Welch's two-sided p-value by the textbook formula (Welch-Satterthwaite df)."""
+    va, vb = np.var(a, ddof=1) / len(a), np.var(b, ddof=1) / len(b)
+    t = (np.mean(b) - np.mean(a)) / np.sqrt(va + vb)
+    df = (va + vb) ** 2 / (va**2 / (len(a) - 1) + vb**2 / (len(b) - 1))
+    return 2 * student_t.sf(abs(t), df)
+
+
+def test_spread_gives_each_cells_mean_sd_and_range_and_welchs_p(tmp_path):
+    a_rates, b_rates = [0.60, 0.65, 0.70], [0.70, 0.72, 0.74, 0.80]
+    a = _evals(tmp_path, "a", a_rates)
+    b = _evals(tmp_path, "b", b_rates, novel=False)
+    rows = replicate_summary({"shipped": a, "floored": b})
+    # the novel object is in one set only; the box's NaN columns are skipped
+    assert [(r.object, r.column) for r in rows] == [("box", "after_0"), ("box", "after_1"),
+                                                     ("box", "combined_1")]
+    combined = rows[2]
+    assert combined.sets["shipped"] == pytest.approx((0.65, 0.05, 0.60, 0.70, 3))
+    assert combined.sets["floored"].sd == pytest.approx(np.std(b_rates, ddof=1))
+    assert combined.difference == pytest.approx(np.mean(b_rates) - 0.65)
+    assert combined.p == pytest.approx(_welch_p(a_rates, b_rates), rel=1e-10)
+    assert 0.01 < combined.p < 0.2
+    assert np.isnan(rows[0].p)  # after_0 is 0.4 in every folder: no spread, no test
+    # after_1 rises by one point per replicate in both sets: same mean shift as the index
+    assert rows[1].difference == pytest.approx(0.005)
+    table = replicate_table(rows)
+    assert "| box | combined_1 | 65.0 ± 5.0 [60.0–70.0] (3) |" in table
+    assert f"| +9.0 | {combined.p:.3g} |" in table
+
+
+def test_one_set_alone_and_bad_sets_are_refused_by_name(tmp_path, capsys):
+    a = _evals(tmp_path, "a", [0.6, 0.7])
+    rows = replicate_summary({"A": a})
+    assert {r.object for r in rows} == {"box", "novel"}
+    assert np.isnan(rows[0].difference) and "Welch" not in replicate_table(rows)
+    assert main(["regrasp", "spread", *map(str, a), "--labels", "distillations"]) == 0
+    assert "| novel | combined_1 | 65.0 ± 7.1 [60.0–70.0] (2) |" in capsys.readouterr().out
+    (tmp_path / "empty").mkdir()
+    with pytest.raises(SystemExit, match=r"no evaluation rows .* in .*empty"):
+        main(["regrasp", "spread", str(a[0]), "--vs", str(tmp_path / "empty")])
+    with pytest.raises(SystemExit, match="--labels: 1 given for 2 sets"):
+        main(["regrasp", "spread", str(a[0]), "--vs", str(a[1]), "--labels", "x"])
+    with pytest.raises(ValueError, match="one or two sets, got 3"):
+        replicate_summary({"A": a, "B": a, "C": a})
