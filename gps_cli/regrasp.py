@@ -138,6 +138,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                    help="seed of the split and the network's initial weights, nothing else "
                         "(default: config distill.seed, else the run's seed); several seeds "
                         "measure the spread over distillations of one teacher set")
+    d.add_argument("--ensemble", type=int, default=None, metavar="K",
+                   help="average K distillations (seeds SEED, SEED+1, ...) into one network "
+                        "of 20*K tanh units (default: config distill.ensemble, 1)")
     d.add_argument("--undo", nargs="+", default=None, choices=ADJUSTMENT_AXES,
                    help="the undo's components to fit: with --targets undo the others are "
                         "zero, with mixed the teachers' (default: config "
@@ -243,7 +246,8 @@ def run(args: argparse.Namespace) -> int:
                 if args.transfer_data else config.distill.transfer_data,
                 search_data=tuple(args.search_data or config.distill.search_data),
                 search_centre=str(args.centre) if args.centre else config.distill.search_centre,
-                seed=config.distill.seed if args.seed is None else args.seed))
+                seed=config.distill.seed if args.seed is None else args.seed,
+                ensemble=args.ensemble or config.distill.ensemble))
         except ValueError as err:  # the flags are the user's input: its message, no traceback
             raise SystemExit(str(err)) from None
         trained = ({n: load_trained(args.policies / f"{n}.pt", config)

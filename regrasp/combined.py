@@ -21,7 +21,7 @@ import numpy as np
 import torch
 
 from gps.utils.io import atomic_torch_save
-from regrasp.config import RegraspConfig
+from regrasp.config import DistillConfig, RegraspConfig
 from regrasp.data import GraspDataset, load_dataset
 from regrasp.distill import TanhNet, fit_adam, fit_lm, fit_standardized, split_transfer_set
 from regrasp.model import GraspModel
@@ -128,6 +128,9 @@ def distill(trained: dict[str, TrainedObject], data_root: Path, config: RegraspC
             ) -> CombinedPolicy:
     """Fit the general model, build the transfer set and fit both fitters; keep one.
 
+    With ``distill.ensemble`` K > 1 this is done K times (seeds ``distill.seed`` + i, each
+    its own split and initial weights) and the kept networks are averaged into one.
+
     Args:
         trained: Every ``config.distill.training_objects``' teacher; may be empty with
             ``distill.targets: undo`` or ``search``.
@@ -165,10 +168,22 @@ def distill(trained: dict[str, TrainedObject], data_root: Path, config: RegraspC
     # the undo's components left out are zero by definition: the net is not fitted to them
     fitted = list(cfg.undo_dims) if cfg.targets == "undo" else list(range(Y.shape[1]))
     seed = config.seed if cfg.seed is None else cfg.seed
-    split = split_transfer_set(X, Y[:, fitted], cfg, seed=seed)
-    report: dict[str, float] = {"examples": float(len(X)), "test": float(len(split.X_test)),
-                                "seed": float(seed),
-                                "target_ms": float(np.mean(split.Y_test**2))}
+    members = [_fit_member(X, Y[:, fitted], cfg, seed + i) for i in range(cfg.ensemble)]
+    # one member: its own figures; several: each figure's mean over the members
+    report = {key: float(np.mean([r[key] for _, r in members])) for key in members[0][1]}
+    report.update({"examples": float(len(X)), "seed": float(seed)})
+    if cfg.ensemble > 1:
+        report["ensemble"] = float(cfg.ensemble)
+    net = TanhNet.average([nets[cfg.fitter] for nets, _ in members]).padded(fitted, Y.shape[1])
+    teachers = {n: trained[n].model for n in cfg.training_objects} if k else {}
+    return CombinedPolicy(general, net, report, teachers, k)
+
+
+def _fit_member(X: np.ndarray, Y: np.ndarray, cfg: DistillConfig, seed: int
+                ) -> tuple[dict[str, TanhNet], dict[str, float]]:
+    """One distillation: split ``seed``'s parts, fit both fitters; their nets and figures."""
+    split = split_transfer_set(X, Y, cfg, seed=seed)
+    report = {"test": float(len(split.X_test)), "target_ms": float(np.mean(split.Y_test**2))}
     nets = {}
     for name, fitter in (("adam", fit_adam), ("lm", fit_lm)):
         start = time.perf_counter()
@@ -184,9 +199,7 @@ def distill(trained: dict[str, TrainedObject], data_root: Path, config: RegraspC
                                                   / split.Y_test.var(axis=0)))
         report[f"{name}_train_mse"] = float(np.mean((nets[name](split.X_train)
                                                      - split.Y_train)**2))
-        nets[name] = nets[name].padded(fitted, Y.shape[1])
-    teachers = {n: trained[n].model for n in cfg.training_objects} if k else {}
-    return CombinedPolicy(general, nets[cfg.fitter], report, teachers, k)
+    return nets, report
 
 
 def save_combined(policy: CombinedPolicy, path: Path) -> None:

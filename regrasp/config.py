@@ -163,6 +163,12 @@ class DistillConfig:
     training object (``targets: search``). Several folders (searches of the same grasps,
     e.g. MDGPS's iterations) are fitted as one: each grasp's tries side by side, centred on
     the first folder's prior (:func:`~regrasp.search.merge_searches`)."""
+    ensemble: int = 1
+    """Distillations averaged into the combined policy: K networks, each with its own split
+    and initial weights (seeds ``seed``, ``seed + 1``, …), whose mean output is one network
+    of 20·K tanh units (:meth:`~regrasp.distill.TanhNet.average`). It averages out the
+    spread of single distillations (round 17: 61–69 % on the box over five). 1: the seed's
+    one network of 546 weights."""
     seed: int | None = None
     """Seed of the transfer set's train / validation / test split and of the network's
     initial weights; None: the run's ``seed``. Another value re-draws only the distillation
@@ -200,6 +206,9 @@ class DistillConfig:
         if self.search_centre and self.targets != "search":
             raise ValueError(f"distill.search_centre centres the search's targets; it needs "
                              f"distill.targets: search, got {self.targets!r}")
+        if self.ensemble < 1:
+            raise ValueError(f"distill.ensemble must be >= 1 (networks averaged), got "
+                             f"{self.ensemble}")
         unknown = sorted(set(self.transfer_data) - set(self.training_objects))
         if unknown:
             raise ValueError(f"distill.transfer_data names {unknown}, which are not in "

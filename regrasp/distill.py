@@ -51,6 +51,16 @@ class TanhNet:
         W2[rows], b2[rows] = self.W2, self.b2
         return TanhNet(self.W1, self.b1, W2, b2)
 
+    @classmethod
+    def average(cls, nets: list[TanhNet]) -> TanhNet:
+        """The network whose output is exactly the mean of ``nets``' outputs.
+
+        Their hidden layers side by side (20·K units), each one's output layer divided by K.
+        """
+        k = len(nets)
+        return cls(np.vstack([n.W1 for n in nets]), np.concatenate([n.b1 for n in nets]),
+                   np.hstack([n.W2 for n in nets]) / k, np.mean([n.b2 for n in nets], axis=0))
+
     @property
     def size(self) -> int:
         """Number of weights (546 for 20-20-6)."""

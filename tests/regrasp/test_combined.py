@@ -71,6 +71,25 @@ def test_distill_seed_redraws_the_split_and_the_net_and_nothing_else(tmp_path):
     np.testing.assert_array_equal(other.model.phi(X), run.model.phi(X))
 
 
+def test_an_ensemble_is_the_mean_of_its_members_distillations(tmp_path):
+    _write(tmp_path / "cylinder", _synthetic(n=80, seed=0))
+    fast = DistillConfig(hidden=3, iterations=200, patience=100, lm_max_nfev=5,
+                         training_objects=("cylinder",), targets="undo", seed=4)
+    config = RegraspConfig(features=_CFG, antisymmetric_share=0.0, distill=fast)
+    members = [distill({}, tmp_path, dataclasses.replace(
+        config, distill=dataclasses.replace(fast, seed=s))) for s in (4, 5, 6)]
+    ensemble = distill({}, tmp_path, dataclasses.replace(
+        config, distill=dataclasses.replace(fast, ensemble=3)))
+    X = ensemble.model.phi(ensemble.model.descriptors(_synthetic(n=7, seed=9).tactile))
+    np.testing.assert_allclose(ensemble.net(X), np.mean([m.net(X) for m in members], axis=0),
+                               atol=1e-12)
+    assert ensemble.net.W1.shape[0] == 9 and ensemble.report["ensemble"] == 3
+    assert ensemble.report["adam_test_mse"] == pytest.approx(
+        np.mean([m.report["adam_test_mse"] for m in members]))
+    with pytest.raises(ValueError, match="distill.ensemble must be >= 1"):
+        DistillConfig(ensemble=0)
+
+
 def test_transfer_data_for_an_object_not_distilled_is_refused_by_name():
     with pytest.raises(ValueError, match=r"distill.transfer_data names \['novel'\]"):
         DistillConfig(transfer_data={"novel": "novel-big"})
