@@ -57,7 +57,7 @@ from regrasp.probe import (
     partial_undo,
     r2_score,
 )
-from regrasp.replicates import replicate_summary, replicate_table
+from regrasp.replicates import replicate_plot, replicate_summary, replicate_table
 from regrasp.runner import GraspRunner
 from regrasp.search import search_object
 from regrasp.train import (
@@ -188,6 +188,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                     help="a second set's folders: the table adds its mean minus the first's "
                          "and Welch's two-sided p over the replicates")
     sp.add_argument("--labels", nargs="+", default=None, help="a label per set")
+    sp.add_argument("--plot", type=Path, default=None, metavar="PNG",
+                    help="also every replicate's rate as dots, a panel per column")
     cu = sub.add_parser("curves", help="learning curves of policy folders side by side")
     cu.add_argument("--policies", type=Path, nargs="+", required=True,
                     help="folders of trained policies; one line each")
@@ -379,6 +381,8 @@ def _spread(args: argparse.Namespace) -> int:
     if not rows:
         raise SystemExit("the sets share no object whose columns every evaluation holds")
     print(replicate_table(rows))
+    if args.plot:
+        print(f"wrote {replicate_plot(rows, dict(zip(labels, sets, strict=True)), args.plot)}")
     return 0
 
 

@@ -23,15 +23,17 @@ from typing import NamedTuple
 import numpy as np
 from scipy.stats import ttest_ind
 
+from gps.utils.plotting import pyplot, save_figure
 from regrasp.evaluate import read_rows, table_order
 
-__all__ = ["RATE_COLUMNS", "CellSpread", "ReplicateRow", "replicate_summary", "replicate_table"]
+__all__ = ["RATE_COLUMNS", "CellSpread", "ReplicateRow", "replicate_plot", "replicate_rates",
+           "replicate_summary", "replicate_table"]
 
 RATE_COLUMNS = ("after_0", "after_1", "after_2", "after_3", "combined_1")
 """The Table 1 columns that are success rates."""
 
 
-def _rates(folders: Sequence[Path]) -> dict[str, dict[str, np.ndarray]]:
+def replicate_rates(folders: Sequence[Path]) -> dict[str, dict[str, np.ndarray]]:
     """Per object and rate column, one value per folder (NaN where a folder lacks it)."""
     per_folder = [{r["object"]: r for r in read_rows(f)} for f in folders]
     names = table_order(set().union(*per_folder))
@@ -86,7 +88,7 @@ def replicate_summary(groups: Mapping[str, Sequence[Path]]) -> list[ReplicateRow
     empty = [label for label, folders in groups.items() if not folders]
     if empty:
         raise ValueError(f"the set {empty[0]!r} holds no evaluation folders")
-    rates = {label: _rates(folders) for label, folders in groups.items()}
+    rates = {label: replicate_rates(folders) for label, folders in groups.items()}
     names = table_order(set.intersection(*(set(r) for r in rates.values())))
     rows = []
     for name in names:
@@ -120,3 +122,31 @@ def replicate_table(rows: list[ReplicateRow]) -> str:
             cells += [f"{100 * r.difference:+.1f}", f"{r.p:.3g}"]
         lines.append(f"| {r.object} | {r.column} | " + " | ".join(cells) + " |")
     return "\n".join(lines)
+
+
+def replicate_plot(rows: list[ReplicateRow], groups: Mapping[str, Sequence[Path]],
+                   path: Path) -> Path:
+    """PNG of every replicate's rate, one panel per column of ``rows``, objects side by side.
+
+    Each set's replicates are dots (shifted apart per set), its mean a bar across them: a
+    set whose dots sit above the other's in a panel beats it beyond the distillation spread.
+    """
+    rates = {label: replicate_rates(folders) for label, folders in groups.items()}
+    columns = list(dict.fromkeys(r.column for r in rows))
+    fig, axes = pyplot().subplots(1, len(columns), figsize=(3.6 * len(columns), 3.2),
+                                  squeeze=False)
+    for ax, column in zip(axes[0], columns, strict=True):
+        names = [r.object for r in rows if r.column == column]
+        for j, label in enumerate(groups):
+            shift = 0.3 * (j - (len(groups) - 1) / 2)
+            for i, name in enumerate(names):
+                v = 100 * rates[label][name][column]
+                ax.plot(np.full(len(v), i + shift), v, "o", ms=4, alpha=0.7, color=f"C{j}",
+                        label=label if i == 0 else None)
+                ax.plot([i + shift - 0.12, i + shift + 0.12], [v.mean()] * 2, "-",
+                        color=f"C{j}", lw=2)
+        ax.set_xticks(range(len(names)), names)
+        ax.set(title=column, ylabel="success %")
+        ax.grid(alpha=0.3, axis="y")
+    axes[0][0].legend(fontsize=8)
+    return save_figure(fig, path, dpi=100)

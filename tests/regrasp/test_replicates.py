@@ -58,8 +58,11 @@ def test_one_set_alone_and_bad_sets_are_refused_by_name(tmp_path, capsys):
     rows = replicate_summary({"A": a})
     assert {r.object for r in rows} == {"box", "novel"}
     assert np.isnan(rows[0].difference) and "Welch" not in replicate_table(rows)
-    assert main(["regrasp", "spread", *map(str, a), "--labels", "distillations"]) == 0
+    png = tmp_path / "spread.png"
+    assert main(["regrasp", "spread", *map(str, a), "--labels", "distillations",
+                 "--plot", str(png)]) == 0
     assert "| novel | combined_1 | 65.0 ± 7.1 [60.0–70.0] (2) |" in capsys.readouterr().out
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     (tmp_path / "empty").mkdir()
     with pytest.raises(SystemExit, match=r"no evaluation rows .* in .*empty"):
         main(["regrasp", "spread", str(a[0]), "--vs", str(tmp_path / "empty")])
