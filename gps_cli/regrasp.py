@@ -382,7 +382,7 @@ def _spread(args: argparse.Namespace) -> int:
         raise SystemExit("the sets share no object whose columns every evaluation holds")
     print(replicate_table(rows))
     if args.plot:
-        print(f"wrote {replicate_plot(rows, dict(zip(labels, sets, strict=True)), args.plot)}")
+        print(f"wrote {replicate_plot(rows, args.plot)}")
     return 0
 
 

@@ -49,7 +49,13 @@ class CellSpread(NamedTuple):
     """Sample standard deviation (NaN for one replicate)."""
     low: float
     high: float
-    n: int
+    values: tuple[float, ...]
+    """Each replicate's rate, in the order of its folders."""
+
+    @property
+    def n(self) -> int:
+        """Replicates."""
+        return len(self.values)
 
 
 @dataclass(frozen=True)
@@ -68,7 +74,7 @@ class ReplicateRow:
 
 def _spread(v: np.ndarray) -> CellSpread:
     return CellSpread(float(v.mean()), float(v.std(ddof=1)) if len(v) > 1 else np.nan,
-                      float(v.min()), float(v.max()), len(v))
+                      float(v.min()), float(v.max()), tuple(float(x) for x in v))
 
 
 def replicate_summary(groups: Mapping[str, Sequence[Path]]) -> list[ReplicateRow]:
@@ -124,28 +130,27 @@ def replicate_table(rows: list[ReplicateRow]) -> str:
     return "\n".join(lines)
 
 
-def replicate_plot(rows: list[ReplicateRow], groups: Mapping[str, Sequence[Path]],
-                   path: Path) -> Path:
+def replicate_plot(rows: list[ReplicateRow], path: Path) -> Path:
     """PNG of every replicate's rate, one panel per column of ``rows``, objects side by side.
 
     Each set's replicates are dots (shifted apart per set), its mean a bar across them: a
     set whose dots sit above the other's in a panel beats it beyond the distillation spread.
     """
-    rates = {label: replicate_rates(folders) for label, folders in groups.items()}
     columns = list(dict.fromkeys(r.column for r in rows))
     fig, axes = pyplot().subplots(1, len(columns), figsize=(3.6 * len(columns), 3.2),
                                   squeeze=False)
     for ax, column in zip(axes[0], columns, strict=True):
-        names = [r.object for r in rows if r.column == column]
-        for j, label in enumerate(groups):
-            shift = 0.3 * (j - (len(groups) - 1) / 2)
-            for i, name in enumerate(names):
-                v = 100 * rates[label][name][column]
+        cells = [r for r in rows if r.column == column]
+        labels = list(cells[0].sets)
+        for j, label in enumerate(labels):
+            shift = 0.3 * (j - (len(labels) - 1) / 2)
+            for i, cell in enumerate(cells):
+                v = 100 * np.array(cell.sets[label].values)
                 ax.plot(np.full(len(v), i + shift), v, "o", ms=4, alpha=0.7, color=f"C{j}",
                         label=label if i == 0 else None)
                 ax.plot([i + shift - 0.12, i + shift + 0.12], [v.mean()] * 2, "-",
                         color=f"C{j}", lw=2)
-        ax.set_xticks(range(len(names)), names)
+        ax.set_xticks(range(len(cells)), [c.object for c in cells])
         ax.set(title=column, ylabel="success %")
         ax.grid(alpha=0.3, axis="y")
     axes[0][0].legend(fontsize=8)

@@ -40,7 +40,8 @@ def test_spread_gives_each_cells_mean_sd_and_range_and_welchs_p(tmp_path):
     assert [(r.object, r.column) for r in rows] == [("box", "after_0"), ("box", "after_1"),
                                                      ("box", "combined_1")]
     combined = rows[2]
-    assert combined.sets["shipped"] == pytest.approx((0.65, 0.05, 0.60, 0.70, 3))
+    assert combined.sets["shipped"][:4] == pytest.approx((0.65, 0.05, 0.60, 0.70))
+    assert combined.sets["shipped"].values == tuple(a_rates) and combined.sets["floored"].n == 4
     assert combined.sets["floored"].sd == pytest.approx(np.std(b_rates, ddof=1))
     assert combined.difference == pytest.approx(np.mean(b_rates) - 0.65)
     assert combined.p == pytest.approx(_welch_p(a_rates, b_rates), rel=1e-10)
