@@ -38,8 +38,15 @@ reps:
   # 92.0 % with seed: 1 (sampled, eval --act sample: 77.7 and 74.7 % after one regrasp); with
   # baseline: quadratic as well, 80.3 / 88.0 / 90.7 % (round 16). min_std: 0.3 for every
   # object, with samples_per_update: 200 or updates: 20, lifts the ball 5-10 points by the
-  # mean and costs the combined policy 2.7-8.0 points on the box (round 17): off.
+  # mean and costs the combined policy 2.7-8.0 points on the box (round 17): off, but on for
+  # the ball alone (object_reps below).
   baseline: none
+# Per object, reps values that differ from the ones above. The ball's search with 200 regrasps
+# per update and the floor: over four distillations each, its combined policy holds 71.0 % of
+# ball grasps against 66.2 % (Welch p = 0.010), the other objects within 1.1 points
+# (docs/regrasp-rounds.md round 18).
+object_reps:
+  ball: {samples_per_update: 200, min_std: 0.3}
 # < 1: the mirror-odd inputs read only that first share of the sensing window; 0.25 gave the
 # cylinder 78.3 % after one regrasp against 80.0 % (round 6).
 odd_window: 1.0
