@@ -167,8 +167,8 @@ class DistillConfig:
     """Distillations averaged into the combined policy: K networks, each with its own split
     and initial weights (seeds ``seed``, ``seed + 1``, …), whose mean output is one network
     of 20·K tanh units (:meth:`~regrasp.distill.TanhNet.average`). It averages out the
-    spread of single distillations (round 17: 61–69 % on the box over five). 1: the seed's
-    one network of 546 weights."""
+    spread of single distillations (round 18: 1–2 points sd; four averaged held within
+    1.4 points of their members' mean). 1: the seed's one network of 546 weights."""
     seed: int | None = None
     """Seed of the transfer set's train / validation / test split and of the network's
     initial weights; None: the run's ``seed``. Another value re-draws only the distillation

@@ -1,9 +1,9 @@
 """Replicated evaluations: a Table 1 cell's spread over several runs, and two sets compared.
 
 A combined policy's success moves with the distillation (its split and initial weights,
-``distill.seed``) by more than a single evaluation's binomial error suggests (round 17: the
-box's combined column spans 61–69 % over five distillations). One evaluation per teacher set
-then cannot say whether a teacher change helps. :func:`replicate_summary` reads several
+``distill.seed``) as well as with the grasps (round 18: the shipped teachers' four
+distillations hold 65.7–69.0 % of the same box grasps). One evaluation per teacher set
+cannot tell a teacher change from that spread. :func:`replicate_summary` reads several
 ``gps regrasp eval --out`` folders per set (each a replicate: another distillation or
 training seed, evaluated on the same grasps) and gives each Table 1 cell's mean, standard
 deviation and range over them; with two sets, the difference of their means and Welch's
