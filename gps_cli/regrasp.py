@@ -57,7 +57,12 @@ from regrasp.probe import (
     partial_undo,
     r2_score,
 )
-from regrasp.replicates import replicate_plot, replicate_summary, replicate_table
+from regrasp.replicates import (
+    RATE_COLUMNS,
+    replicate_plot,
+    replicate_summary,
+    replicate_table,
+)
 from regrasp.runner import GraspRunner
 from regrasp.search import search_object
 from regrasp.train import (
@@ -188,6 +193,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                     help="a second set's folders: the table adds its mean minus the first's "
                          "and Welch's two-sided p over the replicates")
     sp.add_argument("--labels", nargs="+", default=None, help="a label per set")
+    sp.add_argument("--columns", nargs="+", default=list(RATE_COLUMNS), choices=RATE_COLUMNS,
+                    help="the Table 1 columns to summarise (default: every rate column)")
     sp.add_argument("--plot", type=Path, default=None, metavar="PNG",
                     help="also every replicate's rate as dots, a panel per column")
     cu = sub.add_parser("curves", help="learning curves of policy folders side by side")
@@ -377,7 +384,8 @@ def _spread(args: argparse.Namespace) -> int:
     if missing:
         raise SystemExit(f"no evaluation rows (NAME.csv, written by `gps regrasp eval`) in "
                          f"{missing[0]}")
-    rows = replicate_summary(dict(zip(labels, sets, strict=True)))
+    rows = [r for r in replicate_summary(dict(zip(labels, sets, strict=True)))
+            if r.column in args.columns]
     if not rows:
         raise SystemExit("the sets share no object whose columns every evaluation holds")
     print(replicate_table(rows))

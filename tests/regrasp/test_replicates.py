@@ -61,8 +61,9 @@ def test_one_set_alone_and_bad_sets_are_refused_by_name(tmp_path, capsys):
     assert np.isnan(rows[0].difference) and "Welch" not in replicate_table(rows)
     png = tmp_path / "spread.png"
     assert main(["regrasp", "spread", *map(str, a), "--labels", "distillations",
-                 "--plot", str(png)]) == 0
-    assert "| novel | combined_1 | 65.0 ± 7.1 [60.0–70.0] (2) |" in capsys.readouterr().out
+                 "--columns", "combined_1", "--plot", str(png)]) == 0
+    out = capsys.readouterr().out
+    assert "| novel | combined_1 | 65.0 ± 7.1 [60.0–70.0] (2) |" in out and "after_0" not in out
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     (tmp_path / "empty").mkdir()
     with pytest.raises(SystemExit, match=r"no evaluation rows .* in .*empty"):
