@@ -1,4 +1,5 @@
-"""A trained object's file: policy, learning curve and batch size come back as saved."""
+"""A trained object's file (policy, learning curve and batch size come back as saved), and an
+object's own REPS settings (`object_reps`), from the config to a real-sim training."""
 
 import dataclasses
 
