@@ -30,6 +30,11 @@ def _write(folder, data: GraspDataset) -> None:
     np.savez(folder / "chunk-00000.npz", **data._asdict())
 
 
+def _with_errors(data: GraspDataset, rng: np.random.Generator) -> GraspDataset:
+    """The grasps with random errors (1 cm, 0.2 rad std), so that their undo is not zero."""
+    return data._replace(offset=rng.normal(0, [0.01] * 3 + [0.2] * 3, (len(data.offset), 6)))
+
+
 def test_transfer_data_takes_the_failed_grasps_of_the_named_collection(tmp_path):
     small, big = _synthetic(n=60, seed=0), _synthetic(n=150, seed=1)
     _write(tmp_path / "cylinder", small)
@@ -52,7 +57,8 @@ def test_transfer_data_takes_the_failed_grasps_of_the_named_collection(tmp_path)
 
 
 def test_distill_seed_redraws_the_split_and_the_net_and_nothing_else(tmp_path):
-    _write(tmp_path / "cylinder", _synthetic(n=80, seed=0))
+    _write(tmp_path / "cylinder", _with_errors(_synthetic(n=80, seed=0),
+                                               np.random.default_rng(1)))
     fast = DistillConfig(hidden=3, iterations=200, patience=100, lm_max_nfev=5,
                          training_objects=("cylinder",), targets="undo")
     config = RegraspConfig(features=_CFG, antisymmetric_share=0.0, distill=fast, seed=2)
@@ -72,7 +78,8 @@ def test_distill_seed_redraws_the_split_and_the_net_and_nothing_else(tmp_path):
 
 
 def test_an_ensemble_is_the_mean_of_its_members_distillations(tmp_path):
-    _write(tmp_path / "cylinder", _synthetic(n=80, seed=0))
+    _write(tmp_path / "cylinder", _with_errors(_synthetic(n=80, seed=0),
+                                               np.random.default_rng(1)))
     fast = DistillConfig(hidden=3, iterations=200, patience=100, lm_max_nfev=5,
                          training_objects=("cylinder",), targets="undo", seed=4)
     config = RegraspConfig(features=_CFG, antisymmetric_share=0.0, distill=fast)
@@ -81,8 +88,9 @@ def test_an_ensemble_is_the_mean_of_its_members_distillations(tmp_path):
     ensemble = distill({}, tmp_path, dataclasses.replace(
         config, distill=dataclasses.replace(fast, ensemble=3)))
     X = ensemble.model.phi(ensemble.model.descriptors(_synthetic(n=7, seed=9).tactile))
-    np.testing.assert_allclose(ensemble.net(X), np.mean([m.net(X) for m in members], axis=0),
-                               atol=1e-12)
+    outputs = [m.net(X) for m in members]
+    np.testing.assert_allclose(ensemble.net(X), np.mean(outputs, axis=0), atol=1e-12)
+    assert min(np.abs(ensemble.net(X) - o).max() for o in outputs) > 1e-3  # not one member
     assert ensemble.net.W1.shape[0] == 9 and ensemble.report["ensemble"] == 3
     assert ensemble.report["adam_test_mse"] == pytest.approx(
         np.mean([m.report["adam_test_mse"] for m in members]))
@@ -99,8 +107,7 @@ def test_undo_targets_are_the_exact_undo_and_mixed_ones_keep_the_teachers_others
     rng = np.random.default_rng(3)
     data = {}
     for name, seed in (("cylinder", 0), ("box", 2)):
-        d = _synthetic(n=60, seed=seed)
-        data[name] = d._replace(offset=rng.normal(0, [0.01] * 3 + [0.2] * 3, (60, 6)))
+        data[name] = _with_errors(_synthetic(n=60, seed=seed), rng)
         _write(tmp_path / name, data[name])
     fast = DistillConfig(hidden=2, iterations=200, patience=100, lm_max_nfev=5,
                          training_objects=("cylinder", "box"), targets="undo")
