@@ -256,7 +256,7 @@ def run(args: argparse.Namespace) -> int:
                 search_data=tuple(args.search_data or config.distill.search_data),
                 search_centre=str(args.centre) if args.centre else config.distill.search_centre,
                 seed=config.distill.seed if args.seed is None else args.seed,
-                ensemble=args.ensemble or config.distill.ensemble))
+                ensemble=config.distill.ensemble if args.ensemble is None else args.ensemble))
         except ValueError as err:  # the flags are the user's input: its message, no traceback
             raise SystemExit(str(err)) from None
         trained = ({n: load_trained(args.policies / f"{n}.pt", config)
@@ -380,6 +380,8 @@ def _spread(args: argparse.Namespace) -> int:
     labels = args.labels or ["A", "B"][:len(sets)]
     if len(labels) != len(sets):
         raise SystemExit(f"--labels: {len(labels)} given for {len(sets)} sets of evaluations")
+    if len(set(labels)) != len(labels):
+        raise SystemExit(f"--labels: {labels} name the same set twice; give each its own")
     missing = [str(f) for s in sets for f in s if not list(f.glob("*.csv"))]
     if missing:
         raise SystemExit(f"no evaluation rows (NAME.csv, written by `gps regrasp eval`) in "

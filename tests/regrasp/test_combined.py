@@ -181,6 +181,7 @@ def test_teacher_inputs_are_each_teachers_own_features_and_survive_a_round_trip(
 @pytest.mark.parametrize("flags, message", [
     (["--transfer-data", "box"], r"--transfer-data: expected OBJECT=FOLDER, got \['box'\]"),
     (["--transfer-data", "novel=big"], r"distill.transfer_data names \['novel'\]"),
+    (["--ensemble", "0"], r"distill.ensemble must be >= 1"),
 ])
 def test_bad_distill_flags_exit_naming_the_flag_before_anything_is_read(tmp_path, flags,
                                                                         message):

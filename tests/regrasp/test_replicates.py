@@ -70,5 +70,7 @@ def test_one_set_alone_and_bad_sets_are_refused_by_name(tmp_path, capsys):
         main(["regrasp", "spread", str(a[0]), "--vs", str(tmp_path / "empty")])
     with pytest.raises(SystemExit, match="--labels: 1 given for 2 sets"):
         main(["regrasp", "spread", str(a[0]), "--vs", str(a[1]), "--labels", "x"])
+    with pytest.raises(SystemExit, match="name the same set twice"):
+        main(["regrasp", "spread", str(a[0]), "--vs", str(a[1]), "--labels", "x", "x"])
     with pytest.raises(ValueError, match="one or two sets, got 3"):
         replicate_summary({"A": a, "B": a, "C": a})
