@@ -32,6 +32,8 @@ from regrasp.evaluate import (
     ACTS,
     comparison_table,
     evaluate_object,
+    evaluation_key,
+    kept_outcomes,
     markdown_table,
     paired_comparison,
     read_outcomes,
@@ -176,7 +178,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         "(the seed's, the shipped table's) or their mean map, deterministic "
                         "like the combined policy; give it its own --out")
     e.add_argument("--out", type=Path, default=Path("runs/regrasp/eval"),
-                   help="one CSV per object; the table covers every CSV there")
+                   help="one CSV per object; the table covers every CSV there. An object "
+                        "already evaluated there with the same policy files, config, "
+                        "--grasps, --seed and --act is read back, not simulated again "
+                        "(a killed evaluation resumes)")
+    e.add_argument("--fresh", action="store_true",
+                   help="simulate every object, even one kept under the same key (after "
+                        "changing the simulator's code)")
     co = sub.add_parser("compare", help="two evaluations of the same grasps, grasp by grasp "
                         "(McNemar's exact test per Table 1 column)")
     co.add_argument("evals", type=Path, nargs=2, metavar="EVAL",
@@ -267,17 +275,25 @@ def run(args: argparse.Namespace) -> int:
         print(" ".join(f"{k}={v:.4g}" for k, v in combined.report.items()))
         return 0
     if args.action == "eval":
-        combined = (None if args.individual_only else
-                    load_combined(args.combined or args.policies / "combined.pt", config))
+        combined_path = None if args.individual_only else (args.combined or
+                                                           args.policies / "combined.pt")
+        combined = None if combined_path is None else load_combined(combined_path, config)
         for name in args.objects:
             path = args.policies / f"{name}.pt"
             if args.individual_only and not path.is_file():
                 raise SystemExit(f"--individual-only: no policy {path} for {name!r}")
-            own = (load_trained(path, config)
-                   if path.is_file() and not args.combined_only else None)
-            outcomes = evaluate_object(name, config, own, combined, args.grasps,
-                                       args.workers, args.seed, args.act)
-            write_outcomes(outcomes, name, args.out)
+            own_path = path if path.is_file() and not args.combined_only else None
+            key = evaluation_key(name, config, args.grasps, args.seed, args.act, own_path,
+                                 combined_path)
+            outcomes = None if args.fresh else kept_outcomes(args.out, name, key)
+            if outcomes is None:
+                own = None if own_path is None else load_trained(own_path, config)
+                outcomes = evaluate_object(name, config, own, combined, args.grasps,
+                                           args.workers, args.seed, args.act)
+                write_outcomes(outcomes, name, args.out, key)
+            else:
+                print(f"{name}: kept from {args.out / 'grasps'} (evaluated with the same "
+                      "policy files, config, grasps and seed; --fresh simulates it again)")
             write_row(table_row(outcomes), name, args.out)
         table = markdown_table(read_rows(args.out))
         atomic_write_text(args.out / "table.md", table + "\n")

@@ -17,12 +17,19 @@ Beside each object's row, every grasp's outcomes are kept (:class:`EvalOutcomes`
 same seed hold the same grasps, and :func:`paired_comparison` compares them grasp by grasp
 (McNemar's exact test): the grasps both policies hold or both drop cancel, which two rates'
 independent standard errors cannot use.
+
+Each per-grasp file has a key beside it (:func:`evaluation_key`: the grasps, seed and act,
+the run config and the policy files' digests). An evaluation killed part way through keeps
+the objects it finished, and a rerun with the same key reads them back
+(:func:`kept_outcomes`) instead of simulating them again: same seed, same outcomes.
 """
 
 from __future__ import annotations
 
 import csv
+import hashlib
 import io
+import json
 from collections.abc import Iterable
 from pathlib import Path
 from typing import NamedTuple
@@ -31,6 +38,7 @@ import numpy as np
 from scipy.stats import binomtest
 
 from envs.regrasp_world import compose_adjustment
+from gps.utils.config import to_dict
 from gps.utils.io import atomic_write_text
 from regrasp.combined import GENERAL, CombinedPolicy
 from regrasp.config import RegraspConfig
@@ -39,8 +47,9 @@ from regrasp.runner import GraspRunner
 from regrasp.train import TrainedObject
 
 __all__ = ["ACTS", "COLUMNS", "EvalOutcomes", "comparison_table", "evaluate_object",
-           "individual_adjustments", "markdown_table", "paired_comparison", "read_outcomes",
-           "read_rows", "table_order", "table_row", "write_outcomes", "write_row"]
+           "evaluation_key", "individual_adjustments", "kept_outcomes", "markdown_table",
+           "paired_comparison", "read_outcomes", "read_rows", "table_order", "table_row",
+           "write_outcomes", "write_row"]
 
 COLUMNS = ("object", "grasps", "after_0", "after_1", "after_2", "after_3", "combined_1",
            "predictor_accuracy")
@@ -168,12 +177,52 @@ def evaluate_object(name: str, config: RegraspConfig, trained: TrainedObject | N
     return outcomes
 
 
-def write_outcomes(outcomes: EvalOutcomes, name: str, folder: Path) -> Path:
+def _digest(path: Path | None) -> str | None:
+    return None if path is None else hashlib.sha256(Path(path).read_bytes()).hexdigest()
+
+
+def evaluation_key(name: str, config: RegraspConfig, grasps: int, seed: int, act: str,
+                   own: Path | None, combined: Path | None) -> dict[str, object]:
+    """What one object's evaluation outcomes depend on, as plain JSON data.
+
+    The object, its number of grasps, the seed and ``act``; the whole run config (the
+    episode, the object's ``max_regrasps``, the features the files' grasp models are rebuilt
+    with, and settings that do not matter here, to err on the side of re-evaluating); and the
+    SHA-256 of the individual policy's and the combined policy's files, None for one left
+    out. The worker count is not in it: the outcomes do not depend on it. Nor is the code:
+    after changing the simulator, evaluate afresh (``gps regrasp eval --fresh``).
+    """
+    key = {"object": name, "grasps": int(grasps), "seed": int(seed), "act": act,
+           "own": _digest(own), "combined": _digest(combined), "config": to_dict(config)}
+    return dict(json.loads(json.dumps(key)))  # JSON's own form: tuples as lists
+
+
+def _key_path(folder: Path, name: str) -> Path:
+    return Path(folder) / "grasps" / f"{name}.key.json"
+
+
+def kept_outcomes(folder: Path, name: str, key: dict[str, object]) -> EvalOutcomes | None:
+    """The outcomes that ``folder`` keeps for ``name`` if they were evaluated under ``key``.
+
+    None when there are none, or their key differs (other policies, config, grasps, seed or
+    act), or they were written without a key.
+    """
+    path = _key_path(folder, name)
+    if not path.is_file() or json.loads(path.read_text()) != key:
+        return None
+    return read_outcomes(folder, name)
+
+
+def write_outcomes(outcomes: EvalOutcomes, name: str, folder: Path,
+                   key: dict[str, object] | None = None) -> Path:
     """Write one object's per-grasp outcomes to ``folder/grasps/NAME.csv`` atomically.
 
     Columns: the offset (exact: ``repr`` of each float), ``predicted_stable``, ``held_0`` …
-    ``held_3`` and ``combined_1`` (1 held, 0 dropped, empty without the policy).
+    ``held_3`` and ``combined_1`` (1 held, 0 dropped, empty without the policy). ``key``
+    (:func:`evaluation_key`) is written beside it, after it, so that a file is only ever
+    read back under the key it was evaluated with; an older key is removed first.
     """
+    _key_path(folder, name).unlink(missing_ok=True)
     buf = io.StringIO()
     writer = csv.writer(buf)
     writer.writerow([*OFFSET_COLUMNS, "predicted_stable", *(f"held_{k}" for k in range(4)),
@@ -181,7 +230,10 @@ def write_outcomes(outcomes: EvalOutcomes, name: str, folder: Path) -> Path:
     for o, p, h, c in zip(*outcomes, strict=True):
         writer.writerow([*(repr(float(v)) for v in o), int(p),
                          *(_cell(v) for v in h), _cell(c)])
-    return atomic_write_text(Path(folder) / "grasps" / f"{name}.csv", buf.getvalue())
+    path = atomic_write_text(Path(folder) / "grasps" / f"{name}.csv", buf.getvalue())
+    if key is not None:
+        atomic_write_text(_key_path(folder, name), json.dumps(key, indent=1))
+    return path
 
 
 def _cell(v: float) -> str | int:

@@ -1,20 +1,25 @@
 """The evaluation: how an individual policy acts (sampled, the seed's, or by its mean), and
 its per-grasp outcomes compared grasp by grasp."""
 
+import dataclasses
 import re
 
 import numpy as np
 import pytest
+import yaml
 from test_model_and_runner import random_grasp_model
 
+from gps.utils.config import to_dict
 from gps_cli.main import main
-from regrasp.combined import CombinedPolicy
+from regrasp.combined import CombinedPolicy, save_combined
 from regrasp.config import ObjectSettings, RegraspConfig
 from regrasp.distill import TanhNet
 from regrasp.evaluate import (
     EvalOutcomes,
     evaluate_object,
+    evaluation_key,
     individual_adjustments,
+    kept_outcomes,
     markdown_table,
     paired_comparison,
     read_outcomes,
@@ -25,7 +30,8 @@ from regrasp.evaluate import (
     write_row,
 )
 from regrasp.policy import LinearRegraspPolicy, MixtureRegraspPolicy
-from regrasp.train import TrainedObject
+from regrasp.sthmp import STHMPConfig
+from regrasp.train import TrainedObject, save_trained
 
 
 def _policy(rng, cov_std=0.01):
@@ -172,3 +178,64 @@ def test_individual_only_needs_each_objects_policy_and_never_a_combined_one(tmp_
     with pytest.raises(SystemExit):  # argparse: not both
         main(["regrasp", "eval", "--individual-only", "--combined-only",
               "--policies", str(tmp_path)])
+
+
+def _files(tmp_path, rng):
+    """A trained box policy and a combined policy on disk, and the config they load with."""
+    config = RegraspConfig(objects={"box": ObjectSettings(mass=0.4)},
+                           features=STHMPConfig(atoms=20, ksvd_iterations=3,
+                                                training_patches=2000))
+    own = TrainedObject("box", random_grasp_model(rng, -1.0, components=5, scale=1e-3),
+                        LinearRegraspPolicy(2e-3 * rng.normal(size=30),
+                                            np.diag(np.full(6, 0.004**2)), "action"), [], 0.0)
+    save_trained(own, tmp_path / "box.pt", config)
+    net = TanhNet(0.1 * rng.normal(size=(20, 20)), np.zeros(20),
+                  2e-3 * rng.normal(size=(6, 20)), np.zeros(6))
+    save_combined(CombinedPolicy(random_grasp_model(rng, -1.0, components=20, scale=1e-3), net,
+                                 {}), tmp_path / "combined.pt")
+    return config
+
+
+def test_the_evaluation_key_changes_with_every_input_the_outcomes_depend_on(tmp_path):
+    config = _files(tmp_path, np.random.default_rng(8))
+    own, comb = tmp_path / "box.pt", tmp_path / "combined.pt"
+    base = evaluation_key("box", config, 300, 1, "sample", own, comb)
+    assert evaluation_key("box", config, 300, 1, "sample", own, comb) == base
+    heavier = dataclasses.replace(config, objects={"box": ObjectSettings(mass=0.5)})
+    (tmp_path / "other.pt").write_bytes(comb.read_bytes() + b"\0")
+    changed = [evaluation_key("ball", config, 300, 1, "sample", own, comb),
+               evaluation_key("box", config, 100, 1, "sample", own, comb),
+               evaluation_key("box", config, 300, 2, "sample", own, comb),
+               evaluation_key("box", config, 300, 1, "mean", own, comb),
+               evaluation_key("box", config, 300, 1, "sample", None, comb),
+               evaluation_key("box", config, 300, 1, "sample", own, None),
+               evaluation_key("box", config, 300, 1, "sample", own, tmp_path / "other.pt"),
+               evaluation_key("box", heavier, 300, 1, "sample", own, comb)]
+    assert all(k != base for k in changed)
+    out = _outcomes(np.random.default_rng(9))
+    write_outcomes(out, "box", tmp_path / "eval", base)
+    np.testing.assert_array_equal(kept_outcomes(tmp_path / "eval", "box", base).held, out.held)
+    assert all(kept_outcomes(tmp_path / "eval", "box", k) is None for k in changed)
+    write_outcomes(out, "box", tmp_path / "eval")  # rewritten without a key: the old one goes
+    assert kept_outcomes(tmp_path / "eval", "box", base) is None
+
+
+def test_a_rerun_reads_finished_objects_back_and_fresh_simulates_the_same(tmp_path, capsys):
+    """Real grasps of the box, the combined column only (every grasp failed: 4 episodes). A
+    rerun into the same folder keeps the file untouched; ``--fresh`` simulates it again and,
+    same seed, gets the same outcomes grasp for grasp."""
+    config = _files(tmp_path, np.random.default_rng(10))
+    yaml_path = tmp_path / "run.yaml"
+    yaml_path.write_text(yaml.safe_dump(to_dict(config)))
+    cmd = ["regrasp", "--config", str(yaml_path), "eval", "--combined-only", "--objects", "box",
+           "--grasps", "2", "--policies", str(tmp_path), "--out", str(tmp_path / "eval")]
+    assert main(cmd) == 0
+    csv_path = tmp_path / "eval" / "grasps" / "box.csv"
+    first, stamp = csv_path.read_text(), csv_path.stat().st_mtime_ns
+    capsys.readouterr()
+    assert main(cmd) == 0
+    assert "box: kept from" in capsys.readouterr().out
+    assert csv_path.stat().st_mtime_ns == stamp
+    assert main([*cmd, "--fresh"]) == 0
+    assert "kept" not in capsys.readouterr().out
+    assert csv_path.stat().st_mtime_ns != stamp and csv_path.read_text() == first
