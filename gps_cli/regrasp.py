@@ -9,6 +9,7 @@ Subcommands:
     eval       seed 000 Table 1: success after 0-3 regrasps and after 1 combined regrasp
     compare    two evaluations of the same grasps, grasp by grasp (McNemar's exact test)
     spread     Table 1's cells over replicated evaluations, two sets by Welch's t-test
+    replicate  distil with several seeds, evaluate each combined policy, and their spread
     probe      how much of the grasp error the features carry (linear and nonlinear ceilings)
     curves     learning curves of several policy folders in one PNG
 """
@@ -25,7 +26,7 @@ from tqdm import tqdm
 from envs.regrasp_world import RegraspWorld, compose_adjustment
 from gps.utils.config import load_yaml
 from gps.utils.io import atomic_write_text
-from regrasp.combined import distill, load_combined, save_combined
+from regrasp.combined import CombinedPolicy, distill, load_combined, save_combined
 from regrasp.config import ADJUSTMENT_AXES, TARGETS, RegraspConfig
 from regrasp.data import GraspDataset, collect, load_dataset
 from regrasp.evaluate import (
@@ -124,37 +125,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                          "when it names one)")
     se.add_argument("--workers", type=int, default=1, help="simulator processes")
     d = sub.add_parser("distill", help="the combined policy from the trained linear ones")
-    d.add_argument("--policies", type=Path, default=_POLICIES)
-    d.add_argument("--data-root", type=Path, default=Path("runs/regrasp"))
-    d.add_argument("--targets", choices=TARGETS, default=None,
-                   help="what the network is fitted to (default: config distill.targets); "
-                        "undo: the exact undo of each grasp's error, a privileged teacher; "
-                        "mixed: the undo's --undo components, the teachers' others; "
-                        "search: the results of `gps regrasp search`")
-    d.add_argument("--search-data", nargs="+", default=None,
-                   help="with --targets search: the folders under DATA_ROOT; several (searches "
-                        "of the same grasps) are fitted as one, centred on the first's prior "
-                        "(default: config distill.search_data)")
-    d.add_argument("--centre", type=Path, default=None,
-                   help="with --targets search: a combined policy file; of each grasp's tries "
-                        "paid best, fit the one nearest its correction (default: config "
-                        "distill.search_centre; none: nearest the search's prior)")
+    _distill_arguments(d)
     d.add_argument("--out", type=Path, default=None,
                    help="combined policy file (default POLICIES/combined.pt)")
     d.add_argument("--seed", type=int, default=None,
                    help="seed of the split and the network's initial weights, nothing else "
                         "(default: config distill.seed, else the run's seed); several seeds "
-                        "measure the spread over distillations of one teacher set")
-    d.add_argument("--ensemble", type=int, default=None, metavar="K",
-                   help="average K distillations (seeds SEED, SEED+1, ...) into one network "
-                        "of 20*K tanh units (default: config distill.ensemble, 1)")
-    d.add_argument("--undo", nargs="+", default=None, choices=ADJUSTMENT_AXES,
-                   help="the undo's components to fit: with --targets undo the others are "
-                        "zero, with mixed the teachers' (default: config "
-                        "distill.undo_components, all six)")
-    d.add_argument("--transfer-data", nargs="+", default=None, metavar="OBJECT=FOLDER",
-                   help="take OBJECT's transfer grasps from DATA_ROOT/FOLDER (default: config "
-                        "distill.transfer_data)")
+                        "measure the spread over distillations of one teacher set (`gps "
+                        "regrasp replicate`)")
     e = sub.add_parser("eval", help="seed 000 Table 1 (markdown + CSV)")
     e.add_argument("--objects", nargs="+", default=["cylinder", "box", "ball", "novel"])
     e.add_argument("--grasps", type=int, default=100, help="random grasps per object")
@@ -185,6 +163,30 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     e.add_argument("--fresh", action="store_true",
                    help="simulate every object, even one kept under the same key (after "
                         "changing the simulator's code)")
+    rp = sub.add_parser("replicate", help="distil with each of several seeds and evaluate "
+                        "each combined policy on the same grasps: the spread over "
+                        "distillations of one teacher set")
+    _distill_arguments(rp)
+    rp.add_argument("--seeds", type=int, nargs="+", required=True,
+                    help="distillation seeds (the split and the initial weights)")
+    rp.add_argument("--objects", nargs="+", default=["cylinder", "box", "ball", "novel"])
+    rp.add_argument("--grasps", type=int, default=100, help="random grasps per object")
+    rp.add_argument("--eval-seed", type=int, default=1,
+                    help="seed of the evaluation's random grasps (the shipped table: 1)")
+    rp.add_argument("--workers", type=int, default=1, help="simulator processes")
+    rp.add_argument("--out", type=Path, required=True,
+                    help="folder: OUT/seed-N/combined.pt and OUT/seed-N/eval per seed; a "
+                         "rerun resumes: a seed's combined.pt is kept and its evaluated "
+                         "objects are read back (delete OUT, or use another, after changing "
+                         "the teachers)")
+    rp.add_argument("--vs", type=Path, nargs="+", default=None, metavar="EVAL",
+                    help="`eval --out` folders of another set, on the same grasps: the table "
+                         "adds the difference and Welch's p (as `spread --vs`)")
+    rp.add_argument("--labels", nargs="+", default=None,
+                    help="a label for these replicates and one for --vs's (default: OUT's "
+                         "name, vs)")
+    rp.add_argument("--plot", type=Path, default=None, metavar="PNG",
+                    help="every replicate's rate as dots (as `spread --plot`)")
     co = sub.add_parser("compare", help="two evaluations of the same grasps, grasp by grasp "
                         "(McNemar's exact test per Table 1 column)")
     co.add_argument("evals", type=Path, nargs=2, metavar="EVAL",
@@ -239,6 +241,35 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     q.add_argument("--workers", type=int, default=1, help="simulator processes")
 
 
+def _distill_arguments(p: argparse.ArgumentParser) -> None:
+    """The options of what a distillation fits (``distill`` and ``replicate`` share them)."""
+    p.add_argument("--policies", type=Path, default=_POLICIES)
+    p.add_argument("--data-root", type=Path, default=Path("runs/regrasp"))
+    p.add_argument("--targets", choices=TARGETS, default=None,
+                   help="what the network is fitted to (default: config distill.targets); "
+                        "undo: the exact undo of each grasp's error, a privileged teacher; "
+                        "mixed: the undo's --undo components, the teachers' others; "
+                        "search: the results of `gps regrasp search`")
+    p.add_argument("--search-data", nargs="+", default=None,
+                   help="with --targets search: the folders under DATA_ROOT; several (searches "
+                        "of the same grasps) are fitted as one, centred on the first's prior "
+                        "(default: config distill.search_data)")
+    p.add_argument("--centre", type=Path, default=None,
+                   help="with --targets search: a combined policy file; of each grasp's tries "
+                        "paid best, fit the one nearest its correction (default: config "
+                        "distill.search_centre; none: nearest the search's prior)")
+    p.add_argument("--ensemble", type=int, default=None, metavar="K",
+                   help="average K distillations (seeds SEED, SEED+1, ...) into one network "
+                        "of 20*K tanh units (default: config distill.ensemble, 1)")
+    p.add_argument("--undo", nargs="+", default=None, choices=ADJUSTMENT_AXES,
+                   help="the undo's components to fit: with --targets undo the others are "
+                        "zero, with mixed the teachers' (default: config "
+                        "distill.undo_components, all six)")
+    p.add_argument("--transfer-data", nargs="+", default=None, metavar="OBJECT=FOLDER",
+                   help="take OBJECT's transfer grasps from DATA_ROOT/FOLDER (default: config "
+                        "distill.transfer_data)")
+
+
 def run(args: argparse.Namespace) -> int:
     """Run the chosen subcommand; returns the exit status."""
     config = load_yaml(RegraspConfig, args.config)
@@ -255,50 +286,21 @@ def run(args: argparse.Namespace) -> int:
               f"{learned.seconds:.0f} s -> {args.out / (args.object + '.pt')}")
         return 0
     if args.action == "distill":
-        try:
-            config = dataclasses.replace(config, distill=dataclasses.replace(
-                config.distill, targets=args.targets or config.distill.targets,
-                undo_components=tuple(args.undo or config.distill.undo_components),
-                transfer_data=_pairs(args.transfer_data, "--transfer-data")
-                if args.transfer_data else config.distill.transfer_data,
-                search_data=tuple(args.search_data or config.distill.search_data),
-                search_centre=str(args.centre) if args.centre else config.distill.search_centre,
-                seed=config.distill.seed if args.seed is None else args.seed,
-                ensemble=config.distill.ensemble if args.ensemble is None else args.ensemble))
-        except ValueError as err:  # the flags are the user's input: its message, no traceback
-            raise SystemExit(str(err)) from None
-        trained = ({n: load_trained(args.policies / f"{n}.pt", config)
-                    for n in config.distill.training_objects}
-                   if config.distill.uses_teachers else {})
-        combined = distill(trained, args.data_root, config)
+        config = _distill_config(args, config, args.seed)
+        combined = _distilled(args, config)
         save_combined(combined, args.out or args.policies / "combined.pt")
         print(" ".join(f"{k}={v:.4g}" for k, v in combined.report.items()))
         return 0
     if args.action == "eval":
         combined_path = None if args.individual_only else (args.combined or
                                                            args.policies / "combined.pt")
-        combined = None if combined_path is None else load_combined(combined_path, config)
-        for name in args.objects:
-            path = args.policies / f"{name}.pt"
-            if args.individual_only and not path.is_file():
-                raise SystemExit(f"--individual-only: no policy {path} for {name!r}")
-            own_path = path if path.is_file() and not args.combined_only else None
-            key = evaluation_key(name, config, args.grasps, args.seed, args.act, own_path,
-                                 combined_path)
-            outcomes = None if args.fresh else kept_outcomes(args.out, name, key)
-            if outcomes is None:
-                own = None if own_path is None else load_trained(own_path, config)
-                outcomes = evaluate_object(name, config, own, combined, args.grasps,
-                                           args.workers, args.seed, args.act)
-                write_outcomes(outcomes, name, args.out, key)
-            else:
-                print(f"{name}: kept from {args.out / 'grasps'} (evaluated with the same "
-                      "policy files, config, grasps and seed; --fresh simulates it again)")
-            write_row(table_row(outcomes), name, args.out)
-        table = markdown_table(read_rows(args.out))
-        atomic_write_text(args.out / "table.md", table + "\n")
-        print(table)
+        print(_evaluate(config, args.objects, args.policies, combined_path, args.out,
+                        args.grasps, args.workers, args.seed, act=args.act, fresh=args.fresh,
+                        individual=not args.combined_only,
+                        need_individual=args.individual_only))
         return 0
+    if args.action == "replicate":
+        return _replicate(args, config)
     if args.action == "compare":
         return _compare(args)
     if args.action == "spread":
@@ -342,6 +344,97 @@ def run(args: argparse.Namespace) -> int:
     print("|---|" + "---|" * len(sizes))
     for key, label in _ROWS:
         print(f"| {label} | " + " | ".join(f"{100 * results[n][key]:.1f}" for n in sizes) + " |")
+    return 0
+
+
+def _distill_config(args: argparse.Namespace, config: RegraspConfig,
+                    seed: int | None) -> RegraspConfig:
+    """``config`` with the command line's distillation options and seed (None: the config's)."""
+    try:
+        return dataclasses.replace(config, distill=dataclasses.replace(
+            config.distill, targets=args.targets or config.distill.targets,
+            undo_components=tuple(args.undo or config.distill.undo_components),
+            transfer_data=_pairs(args.transfer_data, "--transfer-data")
+            if args.transfer_data else config.distill.transfer_data,
+            search_data=tuple(args.search_data or config.distill.search_data),
+            search_centre=str(args.centre) if args.centre else config.distill.search_centre,
+            seed=config.distill.seed if seed is None else seed,
+            ensemble=config.distill.ensemble if args.ensemble is None else args.ensemble))
+    except ValueError as err:  # the flags are the user's input: its message, no traceback
+        raise SystemExit(str(err)) from None
+
+
+def _distilled(args: argparse.Namespace, config: RegraspConfig) -> CombinedPolicy:
+    """The combined policy distilled from ``args.policies``'s teachers (if it uses them)."""
+    trained = ({n: load_trained(args.policies / f"{n}.pt", config)
+                for n in config.distill.training_objects}
+               if config.distill.uses_teachers else {})
+    return distill(trained, args.data_root, config)
+
+
+def _evaluate(config: RegraspConfig, names: list[str], policies: Path,
+              combined_path: Path | None, out: Path, grasps: int, workers: int, seed: int,
+              act: str = "sample", fresh: bool = False, individual: bool = True,
+              need_individual: bool = False) -> str:
+    """Evaluate each object into ``out``; the markdown table of every row there.
+
+    An object kept there under the same key (:func:`~regrasp.evaluate.kept_outcomes`) is read
+    back, not simulated, unless ``fresh``.
+
+    ``individual``: run each object's own policy ``policies/NAME.pt`` where there is one;
+    ``need_individual``: an object without one is an error (``--individual-only``).
+    """
+    combined = None if combined_path is None else load_combined(combined_path, config)
+    for name in names:
+        path = policies / f"{name}.pt"
+        if need_individual and not path.is_file():
+            raise SystemExit(f"--individual-only: no policy {path} for {name!r}")
+        own_path = path if path.is_file() and individual else None
+        key = evaluation_key(name, config, grasps, seed, act, own_path, combined_path)
+        outcomes = None if fresh else kept_outcomes(out, name, key)
+        if outcomes is None:
+            own = None if own_path is None else load_trained(own_path, config)
+            outcomes = evaluate_object(name, config, own, combined, grasps, workers, seed, act)
+            write_outcomes(outcomes, name, out, key)
+        else:
+            print(f"{name}: kept from {out / 'grasps'} (evaluated with the same policy "
+                  "files, config, grasps and seed; --fresh simulates it again)")
+        write_row(table_row(outcomes), name, out)
+    table = markdown_table(read_rows(out))
+    atomic_write_text(out / "table.md", table + "\n")
+    return table
+
+
+def _replicate(args: argparse.Namespace, config: RegraspConfig) -> int:
+    """``gps regrasp replicate --seeds ...``: distil per seed, evaluate, and the spread."""
+    if len(set(args.seeds)) != len(args.seeds):
+        raise SystemExit(f"--seeds: {args.seeds} repeat a seed; give each once")
+    labels = args.labels or [args.out.name, "vs"][:1 + bool(args.vs)]
+    if len(labels) != 1 + bool(args.vs) or len(set(labels)) != len(labels):
+        raise SystemExit(f"--labels: {labels}: give {1 + bool(args.vs)} different labels")
+    empty = [str(f) for f in args.vs or [] if not list(f.glob("*.csv"))]
+    if empty:
+        raise SystemExit(f"--vs: no evaluation rows (NAME.csv) in {empty[0]}")
+    evals = []
+    for seed in args.seeds:
+        folder = args.out / f"seed-{seed}"
+        if (folder / "combined.pt").is_file():  # its report has timings: keep its bytes
+            print(f"seed {seed}: kept {folder / 'combined.pt'}")
+        else:
+            combined = _distilled(args, _distill_config(args, config, seed))
+            save_combined(combined, folder / "combined.pt")
+            print(f"seed {seed}: " + " ".join(f"{k}={v:.4g}"
+                                              for k, v in combined.report.items()), flush=True)
+        _evaluate(config, args.objects, args.policies, folder / "combined.pt",
+                  folder / "eval", args.grasps, args.workers, args.eval_seed, individual=False)
+        evals.append(folder / "eval")
+    groups = dict(zip(labels, [evals, args.vs] if args.vs else [evals], strict=True))
+    rows = [r for r in replicate_summary(groups) if r.column == "combined_1"]
+    table = replicate_table(rows)
+    atomic_write_text(args.out / "spread.md", table + "\n")
+    print(table)
+    if args.plot:
+        print(f"wrote {replicate_plot(rows, args.plot)}")
     return 0
 
 

@@ -2,10 +2,14 @@
 
 import numpy as np
 import pytest
+import torch
+import yaml
 from scipy.stats import t as student_t
+from test_combined import _with_errors, _write
+from test_predictor import _synthetic
 
 from gps_cli.main import main
-from regrasp.evaluate import write_row
+from regrasp.evaluate import read_rows, write_row
 from regrasp.replicates import replicate_summary, replicate_table
 
 
@@ -74,3 +78,41 @@ def test_one_set_alone_and_bad_sets_are_refused_by_name(tmp_path, capsys):
         main(["regrasp", "spread", str(a[0]), "--vs", str(a[1]), "--labels", "x", "x"])
     with pytest.raises(ValueError, match="one or two sets, got 3"):
         replicate_summary({"A": a, "B": a, "C": a})
+
+
+def test_replicate_distils_each_seed_as_distill_does_and_a_rerun_resumes(tmp_path, capsys):
+    """Two distillation seeds of a privileged (undo) teacher on synthetic grasps, each
+    evaluated on the same two real box grasps (combined column only)."""
+    _write(tmp_path / "cylinder", _with_errors(_synthetic(n=80, seed=0),
+                                               np.random.default_rng(1)))
+    run_yaml = tmp_path / "run.yaml"
+    run_yaml.write_text(yaml.safe_dump({
+        "features": {"atoms": 20, "ksvd_iterations": 3, "training_patches": 2000},
+        "antisymmetric_share": 0.0, "objects": {"box": {"mass": 0.4}},
+        "distill": {"hidden": 3, "iterations": 200, "patience": 100, "lm_max_nfev": 5,
+                    "training_objects": ["cylinder"], "targets": "undo"}}))
+    out = tmp_path / "rep"
+    base = ["regrasp", "--config", str(run_yaml)]
+    cmd = [*base, "replicate", "--data-root", str(tmp_path), "--seeds", "0", "1",
+           "--objects", "box", "--grasps", "2", "--out", str(out)]
+    assert main(cmd) == 0
+    assert main([*base, "distill", "--data-root", str(tmp_path), "--seed", "1",
+                 "--out", str(tmp_path / "one.pt")]) == 0
+    nets = [torch.load(f, weights_only=True)["net"] for f in (
+        out / "seed-0" / "combined.pt", out / "seed-1" / "combined.pt", tmp_path / "one.pt")]
+    assert all(torch.equal(nets[1][k], nets[2][k]) for k in nets[2])  # distill --seed 1's
+    assert not torch.equal(nets[0]["W1"], nets[1]["W1"])
+    rates = [float(read_rows(out / f"seed-{s}" / "eval")[0]["combined_1"]) for s in (0, 1)]
+    assert f"| box | combined_1 | {100 * np.mean(rates):.1f} ± " in (out / "spread.md").read_text()
+    stamps = [(out / f"seed-{s}" / "eval" / "grasps" / "box.csv").stat().st_mtime_ns
+              for s in (0, 1)]
+    capsys.readouterr()
+    assert main(cmd) == 0  # both seeds' nets and evaluations read back
+    printed = capsys.readouterr().out
+    assert printed.count("box: kept from") == 2 and printed.count("combined.pt") == 2
+    assert stamps == [(out / f"seed-{s}" / "eval" / "grasps" / "box.csv").stat().st_mtime_ns
+                      for s in (0, 1)]
+    with pytest.raises(SystemExit, match=r"--seeds: \[3, 3\] repeat a seed"):
+        main([*base, "replicate", "--seeds", "3", "3", "--out", str(out)])
+    with pytest.raises(SystemExit, match="--vs: no evaluation rows"):
+        main([*cmd, "--vs", str(tmp_path / "cylinder")])
