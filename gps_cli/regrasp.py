@@ -415,6 +415,7 @@ def _replicate(args: argparse.Namespace, config: RegraspConfig) -> int:
     empty = [str(f) for f in args.vs or [] if not list(f.glob("*.csv"))]
     if empty:
         raise SystemExit(f"--vs: no evaluation rows (NAME.csv) in {empty[0]}")
+    _distill_config(args, config, None)  # bad distillation flags exit before any work
     evals = []
     for seed in args.seeds:
         folder = args.out / f"seed-{seed}"

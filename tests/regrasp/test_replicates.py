@@ -116,3 +116,6 @@ def test_replicate_distils_each_seed_as_distill_does_and_a_rerun_resumes(tmp_pat
         main([*base, "replicate", "--seeds", "3", "3", "--out", str(out)])
     with pytest.raises(SystemExit, match="--vs: no evaluation rows"):
         main([*cmd, "--vs", str(tmp_path / "cylinder")])
+    with pytest.raises(SystemExit, match=r"--transfer-data: expected OBJECT=FOLDER"):
+        main([*base, "replicate", "--seeds", "5", "--transfer-data", "box", "--out", str(out)])
+    assert not (out / "seed-5").exists()
