@@ -82,6 +82,11 @@ __all__ = ["add_arguments", "run"]
 
 _DEFAULT_CONFIG = Path(__file__).resolve().parent.parent / "configs" / "regrasp.yaml"
 _POLICIES = Path("runs/regrasp/policies")
+JUDGES = ("general", "own")
+_JUDGE_HELP = ("which predictor decides the grasps the combined policy regrasps: the general "
+               "one (the combined policy's, the shipped table's) or the object's own "
+               "(POLICIES/NAME.pt's, as the individual columns; the general one where there "
+               "is none): the combined and individual columns then differ by policy alone")
 _ROWS = (("tactile", "Tactile (ST-HMP)"), ("fingers", "Finger angles"),
          ("wrench", "Force-torque"), ("orientation", "Hand orientation"),
          ("all", "All features"))
@@ -160,6 +165,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         "already evaluated there with the same policy files, config, "
                         "--grasps, --seed and --act is read back, not simulated again "
                         "(a killed evaluation resumes)")
+    e.add_argument("--combined-judge", choices=JUDGES, default="general",
+                   help=_JUDGE_HELP)
     e.add_argument("--fresh", action="store_true",
                    help="simulate every object, even one kept under the same key (after "
                         "changing the simulator's code)")
@@ -174,6 +181,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     rp.add_argument("--eval-seed", type=int, default=1,
                     help="seed of the evaluation's random grasps (the shipped table: 1)")
     rp.add_argument("--workers", type=int, default=1, help="simulator processes")
+    rp.add_argument("--combined-judge", choices=JUDGES, default="general",
+                    help=_JUDGE_HELP)
     rp.add_argument("--out", type=Path, required=True,
                     help="folder: OUT/seed-N/combined.pt and OUT/seed-N/eval per seed; a "
                          "rerun resumes: a seed's combined.pt is kept and its evaluated "
@@ -297,7 +306,7 @@ def run(args: argparse.Namespace) -> int:
         print(_evaluate(config, args.objects, args.policies, combined_path, args.out,
                         args.grasps, args.workers, args.seed, act=args.act, fresh=args.fresh,
                         individual=not args.combined_only,
-                        need_individual=args.individual_only))
+                        need_individual=args.individual_only, judge=args.combined_judge))
         return 0
     if args.action == "replicate":
         return _replicate(args, config)
@@ -375,7 +384,7 @@ def _distilled(args: argparse.Namespace, config: RegraspConfig) -> CombinedPolic
 def _evaluate(config: RegraspConfig, names: list[str], policies: Path,
               combined_path: Path | None, out: Path, grasps: int, workers: int, seed: int,
               act: str = "sample", fresh: bool = False, individual: bool = True,
-              need_individual: bool = False) -> str:
+              need_individual: bool = False, judge: str = "general") -> str:
     """Evaluate each object into ``out``; the markdown table of every row there.
 
     An object kept there under the same key (:func:`~regrasp.evaluate.kept_outcomes`) is read
@@ -383,6 +392,7 @@ def _evaluate(config: RegraspConfig, names: list[str], policies: Path,
 
     ``individual``: run each object's own policy ``policies/NAME.pt`` where there is one;
     ``need_individual``: an object without one is an error (``--individual-only``).
+    ``judge``: ``own`` has that file's predictor decide the combined policy's regrasps.
     """
     combined = None if combined_path is None else load_combined(combined_path, config)
     for name in names:
@@ -390,11 +400,17 @@ def _evaluate(config: RegraspConfig, names: list[str], policies: Path,
         if need_individual and not path.is_file():
             raise SystemExit(f"--individual-only: no policy {path} for {name!r}")
         own_path = path if path.is_file() and individual else None
-        key = evaluation_key(name, config, grasps, seed, act, own_path, combined_path)
+        judge_path = path if judge == "own" and combined and path.is_file() else None
+        if judge == "own" and combined and judge_path is None:
+            print(f"{name}: no {path}, so the general predictor judges its combined regrasps")
+        key = evaluation_key(name, config, grasps, seed, act, own_path, combined_path,
+                             judge_path)
         outcomes = None if fresh else kept_outcomes(out, name, key)
         if outcomes is None:
             own = None if own_path is None else load_trained(own_path, config)
-            outcomes = evaluate_object(name, config, own, combined, grasps, workers, seed, act)
+            outcomes = evaluate_object(
+                name, config, own, combined, grasps, workers, seed, act,
+                None if judge_path is None else load_trained(judge_path, config).model)
             write_outcomes(outcomes, name, out, key)
         else:
             print(f"{name}: kept from {out / 'grasps'} (evaluated with the same policy "
@@ -427,7 +443,8 @@ def _replicate(args: argparse.Namespace, config: RegraspConfig) -> int:
             print(f"seed {seed}: " + " ".join(f"{k}={v:.4g}"
                                               for k, v in combined.report.items()), flush=True)
         _evaluate(config, args.objects, args.policies, folder / "combined.pt",
-                  folder / "eval", args.grasps, args.workers, args.eval_seed, individual=False)
+                  folder / "eval", args.grasps, args.workers, args.eval_seed, individual=False,
+                  judge=args.combined_judge)
         evals.append(folder / "eval")
     groups = dict(zip(labels, [evals, args.vs] if args.vs else [evals], strict=True))
     rows = [r for r in replicate_summary(groups) if r.column == "combined_1"]

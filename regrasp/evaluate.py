@@ -4,9 +4,10 @@ Random grasps of one object (always shaken, so every grasp's outcome is known). 
 predictor calls unstable is regrasped: the individual policy samples a fresh adjustment for
 each of up to ``max_regrasps`` regrasps (seed 000 §3.2: "sampling the policy several times"),
 stopping once its object's predictor calls the grasp stable; the deterministic combined policy
-regrasps once, judged by the general predictor. "Success after k regrasps" is the share of
-random grasps whose last grasp by then held. Either policy may be left out: its columns are
-then NaN and the other's outcomes are unchanged, grasp for grasp.
+regrasps once, judged by the general predictor (or, to compare the two policies alone, by
+the object's own). "Success after k regrasps" is the share of random grasps whose last grasp
+by then held. Either policy may be left out: its columns are then NaN and the other's
+outcomes are unchanged, grasp for grasp.
 
 With ``act="mean"`` the individual policy acts by its mean map instead, as the combined
 policy does: the learned policy without REPS's exploration noise. The seed samples; the mean
@@ -42,6 +43,7 @@ from gps.utils.config import to_dict
 from gps.utils.io import atomic_write_text
 from regrasp.combined import GENERAL, CombinedPolicy
 from regrasp.config import RegraspConfig
+from regrasp.model import GraspModel
 from regrasp.policy import RegraspPolicy
 from regrasp.runner import GraspRunner
 from regrasp.train import TrainedObject
@@ -106,9 +108,13 @@ def individual_adjustments(policy: RegraspPolicy, phi: np.ndarray, act: str,
     return np.array([policy.explore(f, rng)[0] for f in phi]).reshape(-1, 6)
 
 
+_JUDGE = "combined_judge"
+
+
 def evaluate_object(name: str, config: RegraspConfig, trained: TrainedObject | None,
                     combined: CombinedPolicy | None, grasps: int = 100, workers: int = 1,
-                    seed: int = 1, act: str = "sample") -> EvalOutcomes:
+                    seed: int = 1, act: str = "sample",
+                    combined_judge: GraspModel | None = None) -> EvalOutcomes:
     """One object's evaluation, grasp by grasp (its Table 1 row is :func:`table_row`).
 
     Args:
@@ -124,6 +130,11 @@ def evaluate_object(name: str, config: RegraspConfig, trained: TrainedObject | N
         seed: Seed of the random grasps and of the policy samples.
         act: ``sample`` or ``mean``, how the individual policy acts
             (:func:`individual_adjustments`); the combined column is the same either way.
+        combined_judge: The predictor that decides which grasps the combined policy
+            regrasps; None: the combined policy's general one (the shipped table's). The
+            object's own predictor here makes the combined and the individual columns differ
+            by their policies alone (round 19); without an individual policy, it also gives
+            the verdict column.
     """
     _check_act(act)
     if trained is None and combined is None:
@@ -137,7 +148,11 @@ def evaluate_object(name: str, config: RegraspConfig, trained: TrainedObject | N
     models = combined.models() if combined is not None else {}
     if trained is not None:
         models["own"] = trained.model
-    judge = "own" if trained is not None else GENERAL
+    decides = GENERAL
+    if combined_judge is not None:
+        models[_JUDGE] = combined_judge
+        decides = _JUDGE
+    judge = "own" if trained is not None else decides
     rng = np.random.default_rng([seed, 3])
     offsets = rng.normal(0.0, episode.noise_std, (grasps, 6))
     held = np.full((grasps, 4), np.nan)
@@ -149,7 +164,7 @@ def evaluate_object(name: str, config: RegraspConfig, trained: TrainedObject | N
         after_combined = np.full(grasps, np.nan)
         if combined is not None:
             after_combined = held0.copy()
-            failed = [i for i, r in enumerate(first) if not r.stable[GENERAL]]
+            failed = [i for i, r in enumerate(first) if not r.stable[decides]]
             if failed:
                 phi = {m: np.array([first[i].phi[m] for i in failed])
                        for m in combined.models()}
@@ -182,18 +197,23 @@ def _digest(path: Path | None) -> str | None:
 
 
 def evaluation_key(name: str, config: RegraspConfig, grasps: int, seed: int, act: str,
-                   own: Path | None, combined: Path | None) -> dict[str, object]:
+                   own: Path | None, combined: Path | None,
+                   combined_judge: Path | None = None) -> dict[str, object]:
     """What one object's evaluation outcomes depend on, as plain JSON data.
 
     The object, its number of grasps, the seed and ``act``; the whole run config (the
     episode, the object's ``max_regrasps``, the features the files' grasp models are rebuilt
     with, and settings that do not matter here, to err on the side of re-evaluating); and the
     SHA-256 of the individual policy's and the combined policy's files, None for one left
-    out. The worker count is not in it: the outcomes do not depend on it. Nor is the code:
-    after changing the simulator, evaluate afresh (``gps regrasp eval --fresh``).
+    out, and of the file whose grasp model judges the combined policy's grasps (None: the
+    combined policy's own). The worker count is not in it: the outcomes do not depend on it.
+    Nor is the code: after changing the simulator, evaluate afresh (``gps regrasp eval
+    --fresh``).
     """
     key = {"object": name, "grasps": int(grasps), "seed": int(seed), "act": act,
            "own": _digest(own), "combined": _digest(combined), "config": to_dict(config)}
+    if combined_judge is not None:  # only when set: keys kept before it stay valid
+        key["combined_judge"] = _digest(combined_judge)
     return dict(json.loads(json.dumps(key)))  # JSON's own form: tuples as lists
 
 
