@@ -41,6 +41,7 @@ from regrasp.evaluate import (
     read_rows,
     table_order,
     table_row,
+    verdict_errors,
     write_outcomes,
     write_row,
 )
@@ -203,6 +204,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     co.add_argument("--objects", nargs="+", default=None,
                     help="objects to compare (default: every one both folders hold)")
     co.add_argument("--labels", nargs=2, default=None, help="a label per folder")
+    co.add_argument("--columns", nargs=2, default=None, choices=RATE_COLUMNS,
+                    metavar=("COL_A", "COL_B"),
+                    help="compare the first folder's COL_A with the second's COL_B, e.g. "
+                         "after_1 combined_1: an individual policy against a combined one "
+                         "(default: each column with itself)")
     sp = sub.add_parser("spread", help="Table 1's cells over replicated evaluations (e.g. "
                         "distillation seeds), and two sets compared (Welch's t-test)")
     sp.add_argument("evals", type=Path, nargs="+", metavar="EVAL",
@@ -531,13 +537,21 @@ def _compare(args: argparse.Namespace) -> int:
     if not names:
         raise SystemExit(f"{a} and {b} hold no per-grasp outcomes of a common object "
                          "(`grasps/NAME.csv`, written by `gps regrasp eval`)")
+    pair = tuple(args.columns) if args.columns else None
     try:
-        comparisons = {n: paired_comparison(read_outcomes(a, n), read_outcomes(b, n))
-                       for n in names}
+        outcomes = {n: (read_outcomes(a, n), read_outcomes(b, n)) for n in names}
+        comparisons = {n: paired_comparison(x, y, pair) for n, (x, y) in outcomes.items()}
     except (FileNotFoundError, ValueError) as err:
         raise SystemExit(str(err)) from None
     labels = tuple(args.labels) if args.labels else (str(a), str(b))
     print(comparison_table(comparisons, (labels[0], labels[1])))
+    print(f"\n| object | failed first grasps | called stable but failed: {labels[0]} / "
+          f"{labels[1]} | called unstable but held: {labels[0]} / {labels[1]} |\n"
+          "|---|---|---|---|")
+    for n, (x, y) in outcomes.items():
+        (failed, stable_x, unstable_x), (_, stable_y, unstable_y) = (verdict_errors(x),
+                                                                   verdict_errors(y))
+        print(f"| {n} | {failed} | {stable_x} / {stable_y} | {unstable_x} / {unstable_y} |")
     return 0
 
 

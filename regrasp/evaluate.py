@@ -51,7 +51,7 @@ from regrasp.train import TrainedObject
 __all__ = ["ACTS", "COLUMNS", "EvalOutcomes", "comparison_table", "evaluate_object",
            "evaluation_key", "individual_adjustments", "kept_outcomes", "markdown_table",
            "paired_comparison", "read_outcomes", "read_rows", "table_order", "table_row",
-           "write_outcomes", "write_row"]
+           "verdict_errors", "write_outcomes", "write_row"]
 
 COLUMNS = ("object", "grasps", "after_0", "after_1", "after_2", "after_3", "combined_1",
            "predictor_accuracy")
@@ -283,24 +283,41 @@ def read_outcomes(folder: Path, name: str) -> EvalOutcomes:
                         col("combined_1"))
 
 
-def paired_comparison(a: EvalOutcomes, b: EvalOutcomes) -> list[dict[str, float | str]]:
+def _rates(o: EvalOutcomes) -> dict[str, np.ndarray]:
+    """Each Table 1 rate column's per-grasp outcomes (0/1, NaN where not evaluated)."""
+    columns = {f"after_{k}": o.held[:, k] for k in range(4)}
+    columns["combined_1"] = o.combined
+    return columns
+
+
+def paired_comparison(a: EvalOutcomes, b: EvalOutcomes,
+                      columns: tuple[str, str] | None = None) -> list[dict[str, float | str]]:
     """Two evaluations of the same grasps compared grasp by grasp, per Table 1 column.
 
     Per column: both rates, the grasps only A holds and only B holds, and McNemar's exact
     two-sided p-value, the binomial test of B's share of those discordant grasps against ½
     (under "no difference" each discordant grasp is equally likely to go either way).
+    ``columns = (CA, CB)`` compares A's column CA with B's CB instead, one row (e.g. an
+    individual policy's ``after_1`` against a combined policy's ``combined_1``).
 
     Raises:
-        ValueError: the evaluations' grasps differ (another seed, grasp count or noise).
+        ValueError: the evaluations' grasps differ (another seed, grasp count or noise), or
+            a column is not a rate column.
     """
     if a.offsets.shape != b.offsets.shape or not np.array_equal(a.offsets, b.offsets):
         raise ValueError(f"the evaluations hold different grasps ({len(a.offsets)} and "
                          f"{len(b.offsets)}, or other offsets): run both with the same "
                          "--seed and --grasps")
-    columns = {f"after_{k}": (a.held[:, k], b.held[:, k]) for k in range(4)}
-    columns["combined_1"] = (a.combined, b.combined)
+    ra, rb = _rates(a), _rates(b)
+    if columns is None:
+        pairs = {c: (ra[c], rb[c]) for c in ra}
+    else:
+        bad = [c for c in columns if c not in ra]
+        if bad:
+            raise ValueError(f"columns {bad}: not rate columns {list(ra)}")
+        pairs = {f"{columns[0]} : {columns[1]}": (ra[columns[0]], rb[columns[1]])}
     rows: list[dict[str, float | str]] = []
-    for column, (x, y) in columns.items():
+    for column, (x, y) in pairs.items():
         if np.isnan(x).any() or np.isnan(y).any():
             continue
         a_only, b_only = int(np.sum((x == 1) & (y == 0))), int(np.sum((x == 0) & (y == 1)))
@@ -308,6 +325,18 @@ def paired_comparison(a: EvalOutcomes, b: EvalOutcomes) -> list[dict[str, float 
         rows.append({"column": column, "a": float(x.mean()), "b": float(y.mean()),
                      "a_only": a_only, "b_only": b_only, "p": float(p)})
     return rows
+
+
+def verdict_errors(o: EvalOutcomes) -> tuple[int, int, int]:
+    """The judging predictor's errors on the first grasps: (failed, called stable, held).
+
+    The counts are the failed first grasps, the failed ones it called stable and the held
+    ones it called unstable. A failed grasp called stable is never regrasped, so it is lost
+    to every policy; a held one called unstable is regrasped and may be lost.
+    """
+    held = o.held[:, 0] == 1
+    return (int(np.sum(~held)), int(np.sum(o.predicted & ~held)),
+            int(np.sum(~o.predicted & held)))
 
 
 def comparison_table(comparisons: dict[str, list[dict[str, float | str]]],

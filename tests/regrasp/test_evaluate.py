@@ -28,6 +28,7 @@ from regrasp.evaluate import (
     read_rows,
     table_order,
     table_row,
+    verdict_errors,
     write_outcomes,
     write_row,
 )
@@ -132,6 +133,24 @@ def test_paired_comparison_is_mcnemars_exact_test_on_the_discordant_grasps():
         paired_comparison(a, moved)
 
 
+def test_one_column_against_another_and_the_verdicts_errors():
+    """An individual policy's after_1 against a combined policy's combined_1 on the same
+    grasps: the discordant grasps are counted across the two columns."""
+    rng = np.random.default_rng(11)
+    ind = _outcomes(rng, n=30)
+    com = ind._replace(combined=ind.held[:, 1].copy())
+    com.combined[np.flatnonzero(ind.held[:, 1] == 0)[:5]] = 1  # the combined holds 5 more
+    (row,) = paired_comparison(ind, com, ("after_1", "combined_1"))
+    assert row["column"] == "after_1 : combined_1"
+    assert (row["a_only"], row["b_only"]) == (0, 5) and row["p"] == pytest.approx(2 / 32)
+    with pytest.raises(ValueError, match=r"columns \['held_9'\]: not rate columns"):
+        paired_comparison(ind, com, ("held_9", "combined_1"))
+    held0 = np.array([1, 1, 0, 0, 0], dtype=float)
+    verdicts = EvalOutcomes(np.zeros((5, 6)), np.array([True, False, True, False, False]),
+                            np.c_[held0, np.full((5, 3), np.nan)], np.full(5, np.nan))
+    assert verdict_errors(verdicts) == (3, 1, 1)  # 3 failed: 1 called stable; 1 held not
+
+
 def test_compare_prints_the_paired_table(tmp_path, capsys):
     rng = np.random.default_rng(7)
     a = _outcomes(rng)
@@ -144,6 +163,11 @@ def test_compare_prints_the_paired_table(tmp_path, capsys):
     n_a = int(a.combined.sum())
     assert f"| cylinder | combined_1 | {100 * n_a / 40:.1f} | {100 * (40 - n_a) / 40:.1f}" in table
     assert "| cylinder | after_3 |" in table and "only new holds" in table
+    failed, stable, unstable = verdict_errors(a)
+    assert f"| cylinder | {failed} | {stable} / {stable} | {unstable} / {unstable} |" in table
+    assert main(["regrasp", "compare", str(tmp_path / "A"), str(tmp_path / "B"),
+                 "--columns", "combined_1", "combined_1"]) == 0
+    assert "| cylinder | combined_1 : combined_1 |" in capsys.readouterr().out
     with pytest.raises(SystemExit, match="no per-grasp outcomes"):
         main(["regrasp", "compare", str(tmp_path / "A"), str(tmp_path)])
 
