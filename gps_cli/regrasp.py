@@ -304,7 +304,7 @@ def run(args: argparse.Namespace) -> int:
         config = _distill_config(args, config, args.seed)
         combined = _distilled(args, config)
         save_combined(combined, args.out or args.policies / "combined.pt")
-        print(" ".join(f"{k}={v:.4g}" for k, v in combined.report.items()))
+        print(_report_line(combined))
         return 0
     if args.action == "eval":
         combined_path = None if args.individual_only else (args.combined or
@@ -379,6 +379,19 @@ def _distill_config(args: argparse.Namespace, config: RegraspConfig,
         raise SystemExit(str(err)) from None
 
 
+def _report_line(combined: CombinedPolicy) -> str:
+    """The distillation's report (fit errors, timings, seed) on one line."""
+    return " ".join(f"{k}={v:.4g}" for k, v in combined.report.items())
+
+
+def _require_rows(folders: list[Path], prefix: str = "") -> None:
+    """Exit naming the first folder that holds no evaluation rows."""
+    missing = [str(f) for f in folders if not list(f.glob("*.csv"))]
+    if missing:
+        raise SystemExit(f"{prefix}no evaluation rows (NAME.csv, written by `gps regrasp "
+                         f"eval`) in {missing[0]}")
+
+
 def _distilled(args: argparse.Namespace, config: RegraspConfig) -> CombinedPolicy:
     """The combined policy distilled from ``args.policies``'s teachers (if it uses them)."""
     trained = ({n: load_trained(args.policies / f"{n}.pt", config)
@@ -414,9 +427,11 @@ def _evaluate(config: RegraspConfig, names: list[str], policies: Path,
         outcomes = None if fresh else kept_outcomes(out, name, key)
         if outcomes is None:
             own = None if own_path is None else load_trained(own_path, config)
-            outcomes = evaluate_object(
-                name, config, own, combined, grasps, workers, seed, act,
-                None if judge_path is None else load_trained(judge_path, config).model)
+            judge_model = (None if judge_path is None else
+                           own.model if own is not None else
+                           load_trained(judge_path, config).model)
+            outcomes = evaluate_object(name, config, own, combined, grasps, workers, seed,
+                                       act, judge_model)
             write_outcomes(outcomes, name, out, key)
         else:
             print(f"{name}: kept from {out / 'grasps'} (evaluated with the same policy "
@@ -434,9 +449,7 @@ def _replicate(args: argparse.Namespace, config: RegraspConfig) -> int:
     labels = args.labels or [args.out.name, "vs"][:1 + bool(args.vs)]
     if len(labels) != 1 + bool(args.vs) or len(set(labels)) != len(labels):
         raise SystemExit(f"--labels: {labels}: give {1 + bool(args.vs)} different labels")
-    empty = [str(f) for f in args.vs or [] if not list(f.glob("*.csv"))]
-    if empty:
-        raise SystemExit(f"--vs: no evaluation rows (NAME.csv) in {empty[0]}")
+    _require_rows(args.vs or [], "--vs: ")
     _distill_config(args, config, None)  # bad distillation flags exit before any work
     evals = []
     for seed in args.seeds:
@@ -446,8 +459,7 @@ def _replicate(args: argparse.Namespace, config: RegraspConfig) -> int:
         else:
             combined = _distilled(args, _distill_config(args, config, seed))
             save_combined(combined, folder / "combined.pt")
-            print(f"seed {seed}: " + " ".join(f"{k}={v:.4g}"
-                                              for k, v in combined.report.items()), flush=True)
+            print(f"seed {seed}: {_report_line(combined)}", flush=True)
         _evaluate(config, args.objects, args.policies, folder / "combined.pt",
                   folder / "eval", args.grasps, args.workers, args.eval_seed, individual=False,
                   judge=args.combined_judge)
@@ -515,10 +527,7 @@ def _spread(args: argparse.Namespace) -> int:
         raise SystemExit(f"--labels: {len(labels)} given for {len(sets)} sets of evaluations")
     if len(set(labels)) != len(labels):
         raise SystemExit(f"--labels: {labels} name the same set twice; give each its own")
-    missing = [str(f) for s in sets for f in s if not list(f.glob("*.csv"))]
-    if missing:
-        raise SystemExit(f"no evaluation rows (NAME.csv, written by `gps regrasp eval`) in "
-                         f"{missing[0]}")
+    _require_rows([f for s in sets for f in s])
     rows = [r for r in replicate_summary(dict(zip(labels, sets, strict=True)))
             if r.column in args.columns]
     if not rows:

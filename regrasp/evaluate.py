@@ -149,7 +149,9 @@ def evaluate_object(name: str, config: RegraspConfig, trained: TrainedObject | N
     if trained is not None:
         models["own"] = trained.model
     decides = GENERAL
-    if combined_judge is not None:
+    if trained is not None and combined_judge is trained.model:
+        decides = "own"  # already in the runner: not encoded twice per grasp
+    elif combined_judge is not None:
         models[_JUDGE] = combined_judge
         decides = _JUDGE
     judge = "own" if trained is not None else decides
