@@ -21,6 +21,7 @@ import dataclasses
 from pathlib import Path
 
 import numpy as np
+from sklearn.svm import LinearSVC
 from tqdm import tqdm
 
 from envs.regrasp_world import RegraspWorld, compose_adjustment
@@ -37,6 +38,7 @@ from regrasp.evaluate import (
     kept_outcomes,
     markdown_table,
     paired_comparison,
+    pooled_outcomes,
     read_outcomes,
     read_rows,
     table_order,
@@ -49,9 +51,11 @@ from regrasp.model import GraspModel
 from regrasp.predictor import (
     MODALITIES,
     FeatureExtractor,
-    cross_validate,
+    fold_accuracy,
+    fold_predictions,
     modality_features,
     pooled,
+    verdict_counts,
 )
 from regrasp.probe import (
     ORACLE_SUBSETS,
@@ -105,7 +109,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     c.add_argument("--workers", type=int, default=1, help="simulator processes")
     c.add_argument("--chunk-size", type=int, default=25)
     pr = sub.add_parser("predictor", help="seed 001 Table I: CV accuracy per modality")
-    pr.add_argument("--data", type=Path, required=True, help="a collected data set folder")
+    pr.add_argument("--data", type=Path, nargs="+", required=True,
+                    help="collected data set folders; several are stacked into one, as the "
+                         "general predictor's")
+    pr.add_argument("--held-out", type=Path, nargs="+", default=[],
+                    help="data sets judged by the predictor fitted on every --data grasp (a "
+                         "new object, e.g. the novel one)")
+    pr.add_argument("--svm-c", type=_positive_float, default=1.0,
+                    help="the linear SVM's C (the seed's: 1)")
     pr.add_argument("--sizes", type=int, nargs="+", default=[500, 1000],
                     help="numbers of grasps to evaluate (capped at what was collected)")
     pr.add_argument("--save", type=Path, default=None,
@@ -199,8 +210,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                     help="every replicate's rate as dots (as `spread --plot`)")
     co = sub.add_parser("compare", help="two evaluations of the same grasps, grasp by grasp "
                         "(McNemar's exact test per Table 1 column)")
-    co.add_argument("evals", type=Path, nargs=2, metavar="EVAL",
-                    help="two `eval --out` folders, run with the same --seed and --grasps")
+    co.add_argument("evals", type=Path, nargs="+", metavar="EVAL",
+                    help="two `eval --out` folders, run with the same --seed and --grasps; "
+                         "or, with --vs, several (e.g. one per eval --seed)")
+    co.add_argument("--vs", type=Path, nargs="+", default=None, metavar="EVAL",
+                    help="as many folders as EVAL, each on its EVAL's grasps: every pair's "
+                         "grasps are pooled into one test (more grasps, smaller gaps told)")
     co.add_argument("--objects", nargs="+", default=None,
                     help="objects to compare (default: every one both folders hold)")
     co.add_argument("--labels", nargs=2, default=None, help="a label per folder")
@@ -342,24 +357,79 @@ def run(args: argparse.Namespace) -> int:
         print(f"{out}: {len(data.success)} grasps, success {100 * data.success.mean():.1f} %, "
               f"lifted {100 * data.lifted.mean():.1f} %")
         return 0
-    data = load_dataset(args.data)
-    n_all = len(data.success)
-    sizes = sorted({min(n, n_all) for n in args.sizes})
+    return _predictor(args, config)
+
+
+def _predictor(args: argparse.Namespace, config: RegraspConfig) -> int:
+    """``gps regrasp predictor --data DIR...``: seed 001 Table I and the verdicts' errors.
+
+    Several ``--data`` folders are stacked into one data set, as the general predictor's
+    (the first n grasps of each at size n), and the folds are stratified by data set and
+    outcome. The verdict table breaks the tactile predictor's out-of-fold errors down by data
+    set, and a ``--held-out`` set is judged by the predictor fitted on every grasp.
+    """
+    sets = _named_datasets(args.data, "--data")
+    held_out = _named_datasets(args.held_out, "--held-out")
+    both = sorted(set(sets) & set(held_out))
+    if both:
+        raise SystemExit(f"--held-out: {both[0]!r} is in --data too; a held-out set is one the "
+                         "predictor was not fitted on")
+    largest = max(len(d.success) for d in sets.values())
+    sizes = sorted({min(n, largest) for n in args.sizes})
     results: dict[int, dict[str, float]] = {}
+    totals: dict[int, int] = {}
+    verdicts = None
     for n in sizes:
-        subset = type(data)(*(a[:n] for a in data))
+        parts = {name: type(d)(*(a[:n] for a in d)) for name, d in sets.items()}
+        subset = type(next(iter(parts.values())))(
+            *(np.concatenate(a) for a in zip(*parts.values(), strict=True)))
+        origin = np.concatenate([np.full(len(d.success), i) for i, d in enumerate(parts.values())])
+        strata = origin * 2 + subset.success if len(parts) > 1 else None
         extractor = FeatureExtractor.fit(subset, config.features, seed=config.seed)
         feats = modality_features(extractor, subset)
-        results[n] = {m: cross_validate(feats[m], subset.success, seed=config.seed)
-                      for m, _ in _ROWS}
-        if args.save and n == sizes[-1]:
-            extractor.save(args.save)
-    print(f"success rate of the data set: {100 * data.success.mean():.1f} % of {n_all} grasps")
-    print("| Features | " + " | ".join(f"{n} grasps, acc. %" for n in sizes) + " |")
+        results[n], totals[n] = {}, len(subset.success)
+        for m, _ in _ROWS:
+            predicted, tests = fold_predictions(feats[m], subset.success, seed=config.seed,
+                                                strata=strata, C=args.svm_c)
+            results[n][m] = fold_accuracy(predicted, tests, subset.success)
+            if m == "tactile":
+                verdicts = predicted
+    # the largest size's tactile predictor: out of fold per data set, fitted on all for the rest
+    assert verdicts is not None
+    if args.save:
+        extractor.save(args.save)
+    rows = {name: (verdicts[origin == i], d.success)
+            for i, (name, d) in enumerate(parts.items())}
+    if held_out:
+        svm = LinearSVC(C=args.svm_c, max_iter=10000, random_state=config.seed)
+        svm.fit(feats["tactile"], subset.success)
+        rows.update({f"{name} (held out)": (svm.predict(extractor.features(d, "tactile")),
+                                            d.success) for name, d in held_out.items()})
+    print(f"success rate of the data set: {100 * subset.success.mean():.1f} % of "
+          f"{totals[sizes[-1]]} grasps" + (f" ({', '.join(sets)})" if len(sets) > 1 else ""))
+    print("| Features | " + " | ".join(f"{totals[n]} grasps, acc. %" for n in sizes) + " |")
     print("|---|" + "---|" * len(sizes))
     for key, label in _ROWS:
         print(f"| {label} | " + " | ".join(f"{100 * results[n][key]:.1f}" for n in sizes) + " |")
+    print(f"\nTactile verdicts at {totals[sizes[-1]]} grasps (out of fold; held-out sets: fitted "
+          "on all). A failed grasp called stable is lost to any regrasp policy.\n")
+    print("| data set | grasps | acc. % | failed | failed called stable | held called unstable |")
+    print("|---|---|---|---|---|---|")
+    for name, (predicted, held) in rows.items():
+        failed, stable, unstable = verdict_counts(predicted, held)
+        print(f"| {name} | {len(held)} | {100 * np.mean(predicted == held):.1f} | {failed} | "
+              f"{stable} | {unstable} |")
     return 0
+
+
+def _named_datasets(folders: list[Path], flag: str) -> dict[str, GraspDataset]:
+    """The data sets of ``folders`` by folder name; two of one name are refused."""
+    names = [Path(f).name for f in folders]
+    twice = sorted({n for n in names if names.count(n) > 1})
+    if twice:
+        raise SystemExit(f"{flag}: two folders named {twice[0]!r}; each data set is shown by "
+                         "its folder's name")
+    return {name: load_dataset(f) for name, f in zip(names, folders, strict=True)}
 
 
 def _distill_config(args: argparse.Namespace, config: RegraspConfig,
@@ -474,6 +544,17 @@ def _replicate(args: argparse.Namespace, config: RegraspConfig) -> int:
     return 0
 
 
+def _positive_float(text: str) -> float:
+    """An argparse type: a float > 0 (argparse names the flag in its error)."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not value > 0:
+        raise argparse.ArgumentTypeError(f"must be > 0, got {text}")
+    return value
+
+
 def _pairs(items: list[str], flag: str) -> dict[str, str]:
     """``KEY=VALUE`` strings as a dict; a malformed one exits naming ``flag`` and the item."""
     bad = [i for i in items if i.count("=") != 1 or i.startswith("=") or i.endswith("=")]
@@ -539,20 +620,43 @@ def _spread(args: argparse.Namespace) -> int:
 
 
 def _compare(args: argparse.Namespace) -> int:
-    """``gps regrasp compare A B``: the paired comparison of two evaluations, per object."""
-    a, b = args.evals
-    names = args.objects or table_order({f.stem for f in (a / "grasps").glob("*.csv")}
-                                        & {f.stem for f in (b / "grasps").glob("*.csv")})
+    """``gps regrasp compare A B`` (or ``A1 A2 ... --vs B1 B2 ...``, pooled): McNemar per object."""
+    if args.vs is None:
+        if len(args.evals) != 2:
+            raise SystemExit(f"compare: two EVAL folders, or several with --vs; got "
+                             f"{len(args.evals)}")
+        a, b = [args.evals[0]], [args.evals[1]]
+    else:
+        a, b = list(args.evals), list(args.vs)
+        if len(a) != len(b):
+            raise SystemExit(f"--vs: {len(b)} folders for {len(a)}; each EVAL is paired with "
+                             "the --vs folder in its place, on the same grasps")
+
+    def objects(folder: Path) -> set[str]:
+        return {f.stem for f in (folder / "grasps").glob("*.csv")}
+
+    names = args.objects or table_order(set.intersection(*map(objects, a + b)))
     if not names:
-        raise SystemExit(f"{a} and {b} hold no per-grasp outcomes of a common object "
-                         "(`grasps/NAME.csv`, written by `gps regrasp eval`)")
+        raise SystemExit(f"{' '.join(map(str, a + b))} hold no per-grasp outcomes of a common "
+                         "object (`grasps/NAME.csv`, written by `gps regrasp eval`)")
     pair = tuple(args.columns) if args.columns else None
     try:
-        outcomes = {n: (read_outcomes(a, n), read_outcomes(b, n)) for n in names}
+        outcomes = {}
+        for n in names:
+            xs, ys = [read_outcomes(f, n) for f in a], [read_outcomes(f, n) for f in b]
+            for x, y, fa, fb in zip(xs, ys, a, b, strict=True):
+                if not np.array_equal(x.offsets, y.offsets):
+                    raise ValueError(f"{fa} and {fb} hold different grasps of {n}: run each "
+                                     "pair with the same --seed and --grasps")
+            outcomes[n] = (pooled_outcomes(xs), pooled_outcomes(ys))
         comparisons = {n: paired_comparison(x, y, pair) for n, (x, y) in outcomes.items()}
     except (FileNotFoundError, ValueError) as err:
         raise SystemExit(str(err)) from None
-    labels = tuple(args.labels) if args.labels else (str(a), str(b))
+    labels = tuple(args.labels) if args.labels else (_folders_label(a), _folders_label(b))
+    if len(a) > 1:
+        print(f"{len(a)} pairs of evaluations pooled, grasp by grasp: "
+              + ", ".join(f"{n} {len(x.offsets)} grasps" for n, (x, _) in outcomes.items())
+              + "\n")
     print(comparison_table(comparisons, (labels[0], labels[1])))
     print(f"\n| object | failed first grasps | called stable but failed: {labels[0]} / "
           f"{labels[1]} | called unstable but held: {labels[0]} / {labels[1]} |\n"
@@ -562,6 +666,11 @@ def _compare(args: argparse.Namespace) -> int:
                                                                    verdict_errors(y))
         print(f"| {n} | {failed} | {stable_x} / {stable_y} | {unstable_x} / {unstable_y} |")
     return 0
+
+
+def _folders_label(folders: list[Path]) -> str:
+    """A table label for one folder or several pooled: the first's path (and how many more)."""
+    return str(folders[0]) + (f" (+{len(folders) - 1})" if len(folders) > 1 else "")
 
 
 def _probe_start(config: RegraspConfig, name: str, data: GraspDataset, n: int) -> None:

@@ -31,7 +31,7 @@ import csv
 import hashlib
 import io
 import json
-from collections.abc import Iterable
+from collections.abc import Iterable, Sequence
 from pathlib import Path
 from typing import NamedTuple
 
@@ -45,13 +45,14 @@ from regrasp.combined import GENERAL, CombinedPolicy
 from regrasp.config import RegraspConfig
 from regrasp.model import GraspModel
 from regrasp.policy import RegraspPolicy
+from regrasp.predictor import verdict_counts
 from regrasp.runner import GraspRunner
 from regrasp.train import TrainedObject
 
 __all__ = ["ACTS", "COLUMNS", "EvalOutcomes", "comparison_table", "evaluate_object",
            "evaluation_key", "individual_adjustments", "kept_outcomes", "markdown_table",
-           "paired_comparison", "read_outcomes", "read_rows", "table_order", "table_row",
-           "verdict_errors", "write_outcomes", "write_row"]
+           "paired_comparison", "pooled_outcomes", "read_outcomes", "read_rows", "table_order",
+           "table_row", "verdict_errors", "write_outcomes", "write_row"]
 
 COLUMNS = ("object", "grasps", "after_0", "after_1", "after_2", "after_3", "combined_1",
            "predictor_accuracy")
@@ -285,6 +286,17 @@ def read_outcomes(folder: Path, name: str) -> EvalOutcomes:
                         col("combined_1"))
 
 
+def pooled_outcomes(parts: Sequence[EvalOutcomes]) -> EvalOutcomes:
+    """Several evaluations of one object as one, their grasps one after another.
+
+    Replicates on other grasp seeds (``eval --seed``) pooled this way give McNemar's test the
+    discordant grasps of all of them: 1500 grasps tell a 3-point gap where 300 do not.
+    """
+    if not parts:
+        raise ValueError("no evaluations to pool")
+    return EvalOutcomes(*(np.concatenate(a) for a in zip(*parts, strict=True)))
+
+
 def _rates(o: EvalOutcomes) -> dict[str, np.ndarray]:
     """Each Table 1 rate column's per-grasp outcomes (0/1, NaN where not evaluated)."""
     columns = {f"after_{k}": o.held[:, k] for k in range(4)}
@@ -333,12 +345,9 @@ def verdict_errors(o: EvalOutcomes) -> tuple[int, int, int]:
     """The judging predictor's errors on the first grasps: (failed, called stable, held).
 
     The counts are the failed first grasps, the failed ones it called stable and the held
-    ones it called unstable. A failed grasp called stable is never regrasped, so it is lost
-    to every policy; a held one called unstable is regrasped and may be lost.
+    ones it called unstable (:func:`~regrasp.predictor.verdict_counts`).
     """
-    held = o.held[:, 0] == 1
-    return (int(np.sum(~held)), int(np.sum(o.predicted & ~held)),
-            int(np.sum(~o.predicted & held)))
+    return verdict_counts(o.predicted, o.held[:, 0] == 1)
 
 
 def comparison_table(comparisons: dict[str, list[dict[str, float | str]]],

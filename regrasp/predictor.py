@@ -20,7 +20,8 @@ from gps.utils.io import atomic_write_bytes
 from regrasp.data import GraspDataset
 from regrasp.sthmp import STHMPConfig, extract_patches, ksvd, sthmp_features, temporal_pyramid
 
-__all__ = ["MODALITIES", "FeatureExtractor", "cross_validate", "modality_features", "pooled"]
+__all__ = ["MODALITIES", "FeatureExtractor", "cross_validate", "fold_accuracy", "fold_predictions",
+           "modality_features", "pooled", "verdict_counts"]
 
 MODALITIES = ("tactile", "fingers", "wrench", "orientation")
 
@@ -90,13 +91,59 @@ class FeatureExtractor:
                        {m: z[f"std_{m}"] for m in mods})
 
 
-def cross_validate(X: np.ndarray, y: np.ndarray, folds: int = 5, seed: int = 0) -> float:
-    """Mean accuracy of ``LinearSVC(C=1)`` over stratified k-fold CV (seed 001 §V-A-2)."""
-    accs = []
-    for train, test in StratifiedKFold(folds, shuffle=True, random_state=seed).split(X, y):
-        svm = LinearSVC(C=1.0, max_iter=10000, random_state=seed).fit(X[train], y[train])
-        accs.append(float(np.mean(svm.predict(X[test]) == y[test])))
-    return float(np.mean(accs))
+def fold_predictions(X: np.ndarray, y: np.ndarray, folds: int = 5, seed: int = 0,
+                     strata: np.ndarray | None = None, C: float = 1.0
+                     ) -> tuple[np.ndarray, list[np.ndarray]]:
+    """Out-of-fold predictions of ``LinearSVC(C)`` over stratified k-fold CV.
+
+    Args:
+        X: Features (N, d).
+        y: Labels (N,) bool.
+        folds: k.
+        seed: Seed of the split and of liblinear.
+        strata: (N,) int classes the folds are stratified by; None: ``y``. Several data
+            sets stacked pass ``data set · 2 + y``, so that every fold holds each data set's
+            stable and unstable grasps in proportion.
+        C: The SVM's penalty (1: the seed's).
+
+    Returns:
+        Every grasp's prediction (N,) bool, made by the fold that left it out, and each
+        fold's test indices.
+    """
+    predicted = np.zeros(len(y), dtype=bool)
+    tests = []
+    split = StratifiedKFold(folds, shuffle=True, random_state=seed)
+    for train, test in split.split(X, y if strata is None else strata):
+        svm = LinearSVC(C=C, max_iter=10000, random_state=seed).fit(X[train], y[train])
+        predicted[test] = svm.predict(X[test])
+        tests.append(test)
+    return predicted, tests
+
+
+def cross_validate(X: np.ndarray, y: np.ndarray, folds: int = 5, seed: int = 0,
+                   strata: np.ndarray | None = None, C: float = 1.0) -> float:
+    """Mean accuracy of ``LinearSVC(C=1)`` over stratified k-fold CV (seed 001 §V-A-2).
+
+    ``strata`` and ``C`` as :func:`fold_predictions`.
+    """
+    return fold_accuracy(*fold_predictions(X, y, folds, seed, strata, C), y)
+
+
+def fold_accuracy(predicted: np.ndarray, tests: list[np.ndarray], y: np.ndarray) -> float:
+    """The mean over folds of each fold's accuracy (what :func:`fold_predictions` returns)."""
+    return float(np.mean([np.mean(predicted[t] == y[t]) for t in tests]))
+
+
+def verdict_counts(predicted: np.ndarray, held: np.ndarray) -> tuple[int, int, int]:
+    """A predictor's errors: (failed grasps, failed ones called stable, held ones called unstable).
+
+    A failed grasp called stable is never regrasped, so it is lost to every regrasp policy;
+    a held one called unstable is regrasped and may be lost. The two errors do not cost the
+    same, and accuracy weighs them alike.
+    """
+    predicted, held = np.asarray(predicted, dtype=bool), np.asarray(held, dtype=bool)
+    return (int(np.sum(~held)), int(np.sum(predicted & ~held)),
+            int(np.sum(~predicted & held)))
 
 
 def modality_features(extractor: FeatureExtractor, data: GraspDataset) -> dict[str, np.ndarray]:

@@ -172,6 +172,35 @@ def test_compare_prints_the_paired_table(tmp_path, capsys):
         main(["regrasp", "compare", str(tmp_path / "A"), str(tmp_path)])
 
 
+def test_compare_pools_pairs_of_evaluations_grasp_by_grasp(tmp_path, capsys):
+    """Two grasp seeds, each with A and B on its grasps: the pooled test counts every pair's
+    discordant grasps, which no one pair has enough of."""
+    rng = np.random.default_rng(8)
+    gains = []
+    for seed in (1, 2):
+        a = _outcomes(rng, n=30)
+        combined = a.held[:, 1].copy()
+        combined[np.flatnonzero(a.held[:, 1] == 0)[:4]] = 1  # B holds 4 more per pair
+        write_outcomes(a, "ball", tmp_path / f"A{seed}")
+        write_outcomes(a._replace(combined=combined), "ball", tmp_path / f"B{seed}")
+        gains.append(paired_comparison(a, a._replace(combined=combined),
+                                       ("after_1", "combined_1"))[0])
+    assert all(g["p"] > 0.1 for g in gains)  # 0 against 4: p = 1/8 in each pair
+    cmd = ["regrasp", "compare", str(tmp_path / "A1"), str(tmp_path / "A2"), "--vs",
+           str(tmp_path / "B1"), str(tmp_path / "B2"), "--columns", "after_1", "combined_1"]
+    assert main(cmd) == 0
+    out = capsys.readouterr().out
+    assert "2 pairs of evaluations pooled, grasp by grasp: ball 60 grasps" in out
+    # 0 against 8 discordant grasps: p = 2 / 2^8
+    assert re.search(r"\| ball \| after_1 : combined_1 \|.*\| 0 \| 8 \| 0\.0078", out)
+    with pytest.raises(SystemExit, match="--vs: 1 folders for 2"):
+        main(cmd[:6])
+    with pytest.raises(SystemExit, match="hold different grasps of ball"):
+        main([*cmd[:5], str(tmp_path / "B2"), str(tmp_path / "B1")])
+    with pytest.raises(SystemExit, match="two EVAL folders, or several with --vs; got 3"):
+        main([*cmd[:4], str(tmp_path / "B1")])
+
+
 def test_an_evaluation_without_the_combined_policy_holds_the_same_individual_outcomes():
     """Real grasps of the box: every grasp is called unstable, so each runs the whole chain of
     three sampled regrasps (and the combined regrasp). Leaving the combined policy out must

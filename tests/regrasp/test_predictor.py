@@ -5,10 +5,22 @@ ones touch one pad's edge and the load fades as the object slips, as in the simu
 """
 
 import numpy as np
+import pytest
+import yaml
 
+from gps.utils.config import to_dict
+from gps_cli.main import main
+from regrasp.config import RegraspConfig
 from regrasp.data import GraspDataset
-from regrasp.predictor import FeatureExtractor, cross_validate, modality_features
+from regrasp.predictor import (
+    FeatureExtractor,
+    cross_validate,
+    fold_predictions,
+    modality_features,
+)
 from regrasp.sthmp import STHMPConfig
+
+_SMALL = STHMPConfig(atoms=20, ksvd_iterations=3, training_patches=2000)
 
 
 def _synthetic(n=80, T=32, seed=0):
@@ -30,11 +42,77 @@ def _synthetic(n=80, T=32, seed=0):
 
 def test_predictor_beats_chance_on_synthetic_grasps():
     data = _synthetic()
-    cfg = STHMPConfig(atoms=20, ksvd_iterations=3, training_patches=2000)
-    fx = FeatureExtractor.fit(data, cfg, seed=0)
+    fx = FeatureExtractor.fit(data, _SMALL, seed=0)
     feats = modality_features(fx, data)
     assert feats["tactile"].shape == (80, 2 * 20 * 14 * 31)
     acc = cross_validate(feats["tactile"], data.success)
     assert acc > 0.8
     noise = cross_validate(feats["fingers"], data.success)  # pure noise: near chance
     assert noise < acc - 0.15
+
+
+def test_fold_predictions_come_from_the_folds_that_left_each_grasp_out():
+    # one indicator column per grasp and random labels: a fit that saw a grasp predicts it
+    # from its own column; left out, its column is zero in training and nothing is learned
+    rng = np.random.default_rng(0)
+    y = rng.random(100) < 0.5
+    X = np.eye(100)
+    predicted, tests = fold_predictions(X, y)
+    assert sorted(np.concatenate(tests)) == list(range(100))  # each grasp in one test fold
+    assert np.mean(predicted == y) < 0.7
+    assert cross_validate(X, y) < 0.7
+
+
+def test_strata_give_every_fold_each_data_set_in_proportion():
+    # two stacked data sets: A all held, B a quarter held. Stratified by outcome alone, A's
+    # share of a fold's held grasps is left to the shuffle
+    y = np.r_[np.ones(100, bool), np.arange(200) % 4 == 0]
+    origin = np.r_[np.zeros(100, int), np.ones(200, int)]
+    X = np.random.default_rng(1).normal(size=(300, 3))
+    _, tests = fold_predictions(X, y, strata=origin * 2 + y)
+    assert [int(np.sum(origin[t] == 0)) for t in tests] == [20] * 5
+    assert [int(np.sum(y[t] & (origin[t] == 1))) for t in tests] == [10] * 5
+
+
+def _table(text: str, header: str) -> dict[str, list[str]]:
+    """The rows (by first cell) of the markdown table after the line that starts ``header``."""
+    lines = text.splitlines()
+    start = next(i for i, line in enumerate(lines) if line.startswith(header)) + 2
+    rows = {}
+    for line in lines[start:]:
+        if not line.startswith("|"):
+            break
+        cells = [c.strip() for c in line.strip("|").split("|")]
+        rows[cells[0]] = cells[1:]
+    return rows
+
+
+def test_predictor_stacks_data_sets_and_judges_a_held_out_one(tmp_path, capsys):
+    sets = {"a": _synthetic(n=60, seed=2), "b": _synthetic(n=40, seed=3),
+            "c": _synthetic(n=40, seed=4)}
+    # the held-out set's outcomes are the opposite of what its touch says: a predictor fitted
+    # on a and b gets it nearly all wrong, one cross-validated on it would not
+    sets["c"] = sets["c"]._replace(success=~sets["c"].success)
+    for name, data in sets.items():
+        (tmp_path / name).mkdir()
+        np.savez(tmp_path / name / "chunk-00000.npz", **data._asdict())
+    run_yaml = tmp_path / "run.yaml"
+    run_yaml.write_text(yaml.safe_dump(to_dict(RegraspConfig(features=_SMALL))))
+    cmd = ["regrasp", "--config", str(run_yaml), "predictor", "--sizes", "50",
+           "--data", str(tmp_path / "a"), str(tmp_path / "b"), "--held-out", str(tmp_path / "c")]
+    assert main(cmd) == 0
+    out = capsys.readouterr().out
+    accuracy = _table(out, "| Features")
+    assert list(accuracy["Tactile (ST-HMP)"]) and "90 grasps, acc. %" in out  # 50 of a, 40 of b
+    verdicts = _table(out, "| data set")
+    assert list(verdicts) == ["a", "b", "c (held out)"]
+    for name, n in (("a", 50), ("b", 40), ("c (held out)", 40)):
+        grasps, acc, failed, stable, unstable = verdicts[name]
+        held = sets[name[0]].success[:n]
+        assert (int(grasps), int(failed)) == (n, int(np.sum(~held)))
+        assert int(stable) + int(unstable) == round(n * (1 - float(acc) / 100))
+    assert float(verdicts["a"][1]) > 80 and float(verdicts["c (held out)"][1]) < 20
+    with pytest.raises(SystemExit, match="two folders named 'a'"):
+        main([*cmd[:-2], "--data", str(tmp_path / "a"), str(tmp_path / "a")])
+    with pytest.raises(SystemExit, match="'a' is in --data"):
+        main([*cmd, str(tmp_path / "a")])
