@@ -52,7 +52,7 @@ from regrasp.predictor import (
     MODALITIES,
     FeatureExtractor,
     fold_accuracy,
-    fold_predictions,
+    fold_decisions,
     modality_features,
     pooled,
     verdict_counts,
@@ -117,6 +117,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                          "new object, e.g. the novel one)")
     pr.add_argument("--svm-c", type=_positive_float, default=1.0,
                     help="the linear SVM's C (the seed's: 1)")
+    pr.add_argument("--margins", type=float, nargs="+", default=[0.0],
+                    help="decision values above which the verdict table calls a grasp "
+                         "stable, a row each (0: the SVM's own boundary): the trade between "
+                         "failed grasps passed and held ones regrasped")
     pr.add_argument("--sizes", type=int, nargs="+", default=[500, 1000],
                     help="numbers of grasps to evaluate (capped at what was collected)")
     pr.add_argument("--save", type=Path, default=None,
@@ -217,8 +221,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                     help="as many folders as EVAL, each on its EVAL's grasps: every pair's "
                          "grasps are pooled into one test (more grasps, smaller gaps told)")
     co.add_argument("--objects", nargs="+", default=None,
-                    help="objects to compare (default: every one both folders hold)")
-    co.add_argument("--labels", nargs=2, default=None, help="a label per folder")
+                    help="objects to compare (default: every one all the folders hold)")
+    co.add_argument("--labels", nargs=2, default=None,
+                    help="a label for EVAL's side and one for the other")
     co.add_argument("--columns", nargs=2, default=None, choices=RATE_COLUMNS,
                     metavar=("COL_A", "COL_B"),
                     help="compare the first folder's COL_A with the second's COL_B, e.g. "
@@ -389,11 +394,11 @@ def _predictor(args: argparse.Namespace, config: RegraspConfig) -> int:
         feats = modality_features(extractor, subset)
         results[n], totals[n] = {}, len(subset.success)
         for m, _ in _ROWS:
-            predicted, tests = fold_predictions(feats[m], subset.success, seed=config.seed,
-                                                strata=strata, C=args.svm_c)
-            results[n][m] = fold_accuracy(predicted, tests, subset.success)
+            decision, tests = fold_decisions(feats[m], subset.success, seed=config.seed,
+                                             strata=strata, C=args.svm_c)
+            results[n][m] = fold_accuracy(decision > 0, tests, subset.success)
             if m == "tactile":
-                verdicts = predicted
+                verdicts = decision
     # the largest size's tactile predictor: out of fold per data set, fitted on all for the rest
     assert verdicts is not None
     if args.save:
@@ -403,8 +408,8 @@ def _predictor(args: argparse.Namespace, config: RegraspConfig) -> int:
     if held_out:
         svm = LinearSVC(C=args.svm_c, max_iter=10000, random_state=config.seed)
         svm.fit(feats["tactile"], subset.success)
-        rows.update({f"{name} (held out)": (svm.predict(extractor.features(d, "tactile")),
-                                            d.success) for name, d in held_out.items()})
+        rows.update({f"{name} (held out)": (svm.decision_function(
+            extractor.features(d, "tactile")), d.success) for name, d in held_out.items()})
     print(f"success rate of the data set: {100 * subset.success.mean():.1f} % of "
           f"{totals[sizes[-1]]} grasps" + (f" ({', '.join(sets)})" if len(sets) > 1 else ""))
     print("| Features | " + " | ".join(f"{totals[n]} grasps, acc. %" for n in sizes) + " |")
@@ -412,13 +417,16 @@ def _predictor(args: argparse.Namespace, config: RegraspConfig) -> int:
     for key, label in _ROWS:
         print(f"| {label} | " + " | ".join(f"{100 * results[n][key]:.1f}" for n in sizes) + " |")
     print(f"\nTactile verdicts at {totals[sizes[-1]]} grasps (out of fold; held-out sets: fitted "
-          "on all). A failed grasp called stable is lost to any regrasp policy.\n")
-    print("| data set | grasps | acc. % | failed | failed called stable | held called unstable |")
-    print("|---|---|---|---|---|---|")
-    for name, (predicted, held) in rows.items():
-        failed, stable, unstable = verdict_counts(predicted, held)
-        print(f"| {name} | {len(held)} | {100 * np.mean(predicted == held):.1f} | {failed} | "
-              f"{stable} | {unstable} |")
+          "on all), stable where the SVM's decision value exceeds the margin (0: the SVM's "
+          "own). A failed grasp called stable is lost to any regrasp policy.\n")
+    print("| data set | margin | grasps | acc. % | failed | failed called stable | held called "
+          "unstable |\n|---|---|---|---|---|---|---|")
+    for name, (decision, held) in rows.items():
+        for margin in args.margins:
+            predicted = decision > margin
+            failed, stable, unstable = verdict_counts(predicted, held)
+            print(f"| {name} | {margin:g} | {len(held)} | {100 * np.mean(predicted == held):.1f} "
+                  f"| {failed} | {stable} | {unstable} |")
     return 0
 
 

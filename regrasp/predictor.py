@@ -20,7 +20,7 @@ from gps.utils.io import atomic_write_bytes
 from regrasp.data import GraspDataset
 from regrasp.sthmp import STHMPConfig, extract_patches, ksvd, sthmp_features, temporal_pyramid
 
-__all__ = ["MODALITIES", "FeatureExtractor", "cross_validate", "fold_accuracy", "fold_predictions",
+__all__ = ["MODALITIES", "FeatureExtractor", "cross_validate", "fold_accuracy", "fold_decisions",
            "modality_features", "pooled", "verdict_counts"]
 
 MODALITIES = ("tactile", "fingers", "wrench", "orientation")
@@ -91,10 +91,10 @@ class FeatureExtractor:
                        {m: z[f"std_{m}"] for m in mods})
 
 
-def fold_predictions(X: np.ndarray, y: np.ndarray, folds: int = 5, seed: int = 0,
-                     strata: np.ndarray | None = None, C: float = 1.0
-                     ) -> tuple[np.ndarray, list[np.ndarray]]:
-    """Out-of-fold predictions of ``LinearSVC(C)`` over stratified k-fold CV.
+def fold_decisions(X: np.ndarray, y: np.ndarray, folds: int = 5, seed: int = 0,
+                   strata: np.ndarray | None = None, C: float = 1.0
+                   ) -> tuple[np.ndarray, list[np.ndarray]]:
+    """Out-of-fold decision values of ``LinearSVC(C)`` over stratified k-fold CV.
 
     Args:
         X: Features (N, d).
@@ -107,30 +107,31 @@ def fold_predictions(X: np.ndarray, y: np.ndarray, folds: int = 5, seed: int = 0
         C: The SVM's penalty (1: the seed's).
 
     Returns:
-        Every grasp's prediction (N,) bool, made by the fold that left it out, and each
-        fold's test indices.
+        Every grasp's signed distance to the SVM's boundary (N,), from the fold that left it
+        out (> 0: predicted stable), and each fold's test indices.
     """
-    predicted = np.zeros(len(y), dtype=bool)
+    decision = np.zeros(len(y))
     tests = []
     split = StratifiedKFold(folds, shuffle=True, random_state=seed)
     for train, test in split.split(X, y if strata is None else strata):
         svm = LinearSVC(C=C, max_iter=10000, random_state=seed).fit(X[train], y[train])
-        predicted[test] = svm.predict(X[test])
+        decision[test] = svm.decision_function(X[test])
         tests.append(test)
-    return predicted, tests
+    return decision, tests
 
 
 def cross_validate(X: np.ndarray, y: np.ndarray, folds: int = 5, seed: int = 0,
                    strata: np.ndarray | None = None, C: float = 1.0) -> float:
     """Mean accuracy of ``LinearSVC(C=1)`` over stratified k-fold CV (seed 001 §V-A-2).
 
-    ``strata`` and ``C`` as :func:`fold_predictions`.
+    ``strata`` and ``C`` as :func:`fold_decisions`.
     """
-    return fold_accuracy(*fold_predictions(X, y, folds, seed, strata, C), y)
+    decision, tests = fold_decisions(X, y, folds, seed, strata, C)
+    return fold_accuracy(decision > 0, tests, y)
 
 
 def fold_accuracy(predicted: np.ndarray, tests: list[np.ndarray], y: np.ndarray) -> float:
-    """The mean over folds of each fold's accuracy (what :func:`fold_predictions` returns)."""
+    """The mean over folds of each fold's accuracy (predictions bool, as ``y``)."""
     return float(np.mean([np.mean(predicted[t] == y[t]) for t in tests]))
 
 

@@ -15,7 +15,7 @@ from regrasp.data import GraspDataset
 from regrasp.predictor import (
     FeatureExtractor,
     cross_validate,
-    fold_predictions,
+    fold_decisions,
     modality_features,
 )
 from regrasp.sthmp import STHMPConfig
@@ -57,9 +57,9 @@ def test_fold_predictions_come_from_the_folds_that_left_each_grasp_out():
     rng = np.random.default_rng(0)
     y = rng.random(100) < 0.5
     X = np.eye(100)
-    predicted, tests = fold_predictions(X, y)
+    decision, tests = fold_decisions(X, y)
     assert sorted(np.concatenate(tests)) == list(range(100))  # each grasp in one test fold
-    assert np.mean(predicted == y) < 0.7
+    assert np.mean((decision > 0) == y) < 0.7
     assert cross_validate(X, y) < 0.7
 
 
@@ -69,13 +69,14 @@ def test_strata_give_every_fold_each_data_set_in_proportion():
     y = np.r_[np.ones(100, bool), np.arange(200) % 4 == 0]
     origin = np.r_[np.zeros(100, int), np.ones(200, int)]
     X = np.random.default_rng(1).normal(size=(300, 3))
-    _, tests = fold_predictions(X, y, strata=origin * 2 + y)
+    _, tests = fold_decisions(X, y, strata=origin * 2 + y)
     assert [int(np.sum(origin[t] == 0)) for t in tests] == [20] * 5
     assert [int(np.sum(y[t] & (origin[t] == 1))) for t in tests] == [10] * 5
 
 
-def _table(text: str, header: str) -> dict[str, list[str]]:
-    """The rows (by first cell) of the markdown table after the line that starts ``header``."""
+def _table(text: str, header: str, keys: int = 1) -> dict[tuple[str, ...], list[str]]:
+    """The rows of the markdown table after the line that starts ``header``, keyed by their
+    first ``keys`` cells."""
     lines = text.splitlines()
     start = next(i for i, line in enumerate(lines) if line.startswith(header)) + 2
     rows = {}
@@ -83,7 +84,7 @@ def _table(text: str, header: str) -> dict[str, list[str]]:
         if not line.startswith("|"):
             break
         cells = [c.strip() for c in line.strip("|").split("|")]
-        rows[cells[0]] = cells[1:]
+        rows[tuple(cells[:keys])] = cells[keys:]
     return rows
 
 
@@ -98,20 +99,23 @@ def test_predictor_stacks_data_sets_and_judges_a_held_out_one(tmp_path, capsys):
         np.savez(tmp_path / name / "chunk-00000.npz", **data._asdict())
     run_yaml = tmp_path / "run.yaml"
     run_yaml.write_text(yaml.safe_dump(to_dict(RegraspConfig(features=_SMALL))))
-    cmd = ["regrasp", "--config", str(run_yaml), "predictor", "--sizes", "50",
-           "--data", str(tmp_path / "a"), str(tmp_path / "b"), "--held-out", str(tmp_path / "c")]
+    cmd = ["regrasp", "--config", str(run_yaml), "predictor", "--sizes", "50", "--margins", "0",
+           "1000", "--data", str(tmp_path / "a"), str(tmp_path / "b"),
+           "--held-out", str(tmp_path / "c")]
     assert main(cmd) == 0
     out = capsys.readouterr().out
-    accuracy = _table(out, "| Features")
-    assert list(accuracy["Tactile (ST-HMP)"]) and "90 grasps, acc. %" in out  # 50 of a, 40 of b
-    verdicts = _table(out, "| data set")
-    assert list(verdicts) == ["a", "b", "c (held out)"]
+    assert "| Features | 90 grasps, acc. % |" in out  # the first 50 of a and all 40 of b
+    verdicts = _table(out, "| data set", keys=2)
+    assert list(verdicts) == [(name, margin) for name in ("a", "b", "c (held out)")
+                              for margin in ("0", "1000")]
     for name, n in (("a", 50), ("b", 40), ("c (held out)", 40)):
-        grasps, acc, failed, stable, unstable = verdicts[name]
         held = sets[name[0]].success[:n]
+        grasps, acc, failed, stable, unstable = verdicts[name, "0"]
         assert (int(grasps), int(failed)) == (n, int(np.sum(~held)))
         assert int(stable) + int(unstable) == round(n * (1 - float(acc) / 100))
-    assert float(verdicts["a"][1]) > 80 and float(verdicts["c (held out)"][1]) < 20
+        # no decision value exceeds 1000: every grasp called unstable
+        assert verdicts[name, "1000"][3:] == ["0", str(int(np.sum(held)))]
+    assert float(verdicts["a", "0"][1]) > 80 and float(verdicts["c (held out)", "0"][1]) < 20
     with pytest.raises(SystemExit, match="two folders named 'a'"):
         main([*cmd[:-2], "--data", str(tmp_path / "a"), str(tmp_path / "a")])
     with pytest.raises(SystemExit, match="'a' is in --data"):
