@@ -383,7 +383,6 @@ def _predictor(args: argparse.Namespace, config: RegraspConfig) -> int:
     sizes = sorted({min(n, largest) for n in args.sizes})
     results: dict[int, dict[str, float]] = {}
     totals: dict[int, int] = {}
-    verdicts = None
     for n in sizes:
         parts = {name: type(d)(*(a[:n] for a in d)) for name, d in sets.items()}
         subset = type(next(iter(parts.values())))(
@@ -392,15 +391,14 @@ def _predictor(args: argparse.Namespace, config: RegraspConfig) -> int:
         strata = origin * 2 + subset.success if len(parts) > 1 else None
         extractor = FeatureExtractor.fit(subset, config.features, seed=config.seed)
         feats = modality_features(extractor, subset)
-        results[n], totals[n] = {}, len(subset.success)
-        for m, _ in _ROWS:
-            decision, tests = fold_decisions(feats[m], subset.success, seed=config.seed,
-                                             strata=strata, C=args.svm_c)
-            results[n][m] = fold_accuracy(decision > 0, tests, subset.success)
-            if m == "tactile":
-                verdicts = decision
-    # the largest size's tactile predictor: out of fold per data set, fitted on all for the rest
-    assert verdicts is not None
+        decisions = {m: fold_decisions(feats[m], subset.success, seed=config.seed,
+                                       strata=strata, C=args.svm_c) for m, _ in _ROWS}
+        results[n] = {m: fold_accuracy(d > 0, tests, subset.success)
+                      for m, (d, tests) in decisions.items()}
+        totals[n] = len(subset.success)
+    # from here on the largest size's (the loop's last): its tactile predictor's verdicts, out
+    # of fold per data set, and fitted on every grasp for the held-out sets
+    verdicts = decisions["tactile"][0]
     if args.save:
         extractor.save(args.save)
     rows = {name: (verdicts[origin == i], d.success)
