@@ -67,6 +67,7 @@ from regrasp.probe import (
 )
 from regrasp.replicates import (
     RATE_COLUMNS,
+    paired_plot,
     replicate_plot,
     replicate_summary,
     replicate_table,
@@ -229,6 +230,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                     help="compare the first folder's COL_A with the second's COL_B, e.g. "
                          "after_1 combined_1: an individual policy against a combined one "
                          "(default: each column with itself)")
+    co.add_argument("--plot", type=Path, default=None, metavar="PNG",
+                    help="a panel per object and column: each pair's two rates joined by a "
+                         "line, and the pooled ones")
     sp = sub.add_parser("spread", help="Table 1's cells over replicated evaluations (e.g. "
                         "distillation seeds), and two sets compared (Welch's t-test)")
     sp.add_argument("evals", type=Path, nargs="+", metavar="EVAL",
@@ -646,6 +650,7 @@ def _compare(args: argparse.Namespace) -> int:
         raise SystemExit(f"{' '.join(map(str, a + b))} hold no per-grasp outcomes of a common "
                          "object (`grasps/NAME.csv`, written by `gps regrasp eval`)")
     pair = tuple(args.columns) if args.columns else None
+    rates: dict[tuple[str, str], list[tuple[float, float]]] = {}  # every pair's, for --plot
     try:
         outcomes = {}
         for n in names:
@@ -654,6 +659,9 @@ def _compare(args: argparse.Namespace) -> int:
                 if not np.array_equal(x.offsets, y.offsets):
                     raise ValueError(f"{fa} and {fb} hold different grasps of {n}: run each "
                                      "pair with the same --seed and --grasps")
+                for r in paired_comparison(x, y, pair):
+                    rates.setdefault((n, str(r["column"])), []).append((float(r["a"]),
+                                                                         float(r["b"])))
             outcomes[n] = (pooled_outcomes(xs), pooled_outcomes(ys))
         comparisons = {n: paired_comparison(x, y, pair) for n, (x, y) in outcomes.items()}
     except (FileNotFoundError, ValueError) as err:
@@ -671,6 +679,10 @@ def _compare(args: argparse.Namespace) -> int:
         (failed, stable_x, unstable_x), (_, stable_y, unstable_y) = (verdict_errors(x),
                                                                    verdict_errors(y))
         print(f"| {n} | {failed} | {stable_x} / {stable_y} | {unstable_x} / {unstable_y} |")
+    if args.plot:
+        pooled = {(n, str(r["column"])): (float(r["a"]), float(r["b"]))
+                  for n, rows in comparisons.items() for r in rows}
+        print(f"wrote {paired_plot(rates, pooled, (labels[0], labels[1]), args.plot)}")
     return 0
 
 

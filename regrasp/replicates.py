@@ -15,6 +15,7 @@ pair of evaluations).
 from __future__ import annotations
 
 import dataclasses
+import textwrap
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -26,8 +27,8 @@ from scipy.stats import ttest_ind
 from gps.utils.plotting import pyplot, save_figure
 from regrasp.evaluate import read_rows, table_order
 
-__all__ = ["RATE_COLUMNS", "CellSpread", "ReplicateRow", "replicate_plot", "replicate_rates",
-           "replicate_summary", "replicate_table"]
+__all__ = ["RATE_COLUMNS", "CellSpread", "ReplicateRow", "paired_plot", "replicate_plot",
+           "replicate_rates", "replicate_summary", "replicate_table"]
 
 RATE_COLUMNS = ("after_0", "after_1", "after_2", "after_3", "combined_1")
 """The Table 1 columns that are success rates."""
@@ -153,5 +154,38 @@ def replicate_plot(rows: list[ReplicateRow], path: Path) -> Path:
         ax.set_xticks(range(len(cells)), [c.object for c in cells])
         ax.set(title=column, ylabel="success %")
         ax.grid(alpha=0.3, axis="y")
+    axes[0][0].legend(fontsize=8)
+    return save_figure(fig, path, dpi=100)
+
+
+def paired_plot(pairs: Mapping[tuple[str, str], Sequence[tuple[float, float]]],
+                pooled: Mapping[tuple[str, str], tuple[float, float]],
+                labels: tuple[str, str], path: Path) -> Path:
+    """PNG of paired evaluations: per (object, column), each pair's two rates joined by a line.
+
+    Args:
+        pairs: Per (object, column) of ``gps regrasp compare``'s table, every pair's rates
+            (A, B) as fractions, in the order the pairs were given.
+        pooled: Per (object, column), the pooled rates (A, B): the thick line.
+        labels: The two sides' names (the x axis).
+        path: PNG to write.
+
+    A line that rises from A to B in most pairs is what McNemar's pooled test counts: B
+    holds more of the same grasps, draw after draw.
+    """
+    keys = list(pairs)
+    fig, axes = pyplot().subplots(1, len(keys), figsize=(3.0 * len(keys), 3.4), squeeze=False,
+                                  sharey=True)
+    for ax, key in zip(axes[0], keys, strict=True):
+        for i, (a, b) in enumerate(pairs[key]):
+            ax.plot([0, 1], [100 * a, 100 * b], "o-", ms=4, alpha=0.6, color="C0",
+                    label="one pair" if i == 0 else None)
+        ax.plot([0, 1], [100 * v for v in pooled[key]], "-", color="C3", lw=2.5,
+                label="pooled")
+        ax.set_xticks([0, 1], [textwrap.fill(label, 18) for label in labels], fontsize=8)
+        ax.set_xlim(-0.3, 1.3)
+        ax.set_title(f"{key[0]}\n{key[1]}", fontsize=9)
+        ax.grid(alpha=0.3, axis="y")
+    axes[0][0].set_ylabel("success %")
     axes[0][0].legend(fontsize=8)
     return save_figure(fig, path, dpi=100)

@@ -188,7 +188,8 @@ def test_compare_pools_pairs_of_evaluations_grasp_by_grasp(tmp_path, capsys):
     assert all(g["p"] > 0.1 for g in gains)  # 0 against 4: p = 1/8 in each pair
     cmd = ["regrasp", "compare", str(tmp_path / "A1"), str(tmp_path / "A2"), "--vs",
            str(tmp_path / "B1"), str(tmp_path / "B2"), "--columns", "after_1", "combined_1"]
-    assert main(cmd) == 0
+    assert main([*cmd, "--plot", str(tmp_path / "pairs.png")]) == 0
+    assert (tmp_path / "pairs.png").stat().st_size > 0
     out = capsys.readouterr().out
     assert "2 pairs of evaluations pooled, grasp by grasp: ball 60 grasps" in out
     # 0 against 8 discordant grasps: p = 2 / 2^8
