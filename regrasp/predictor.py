@@ -122,7 +122,7 @@ def fold_decisions(X: np.ndarray, y: np.ndarray, folds: int = 5, seed: int = 0,
 
 def cross_validate(X: np.ndarray, y: np.ndarray, folds: int = 5, seed: int = 0,
                    strata: np.ndarray | None = None, C: float = 1.0) -> float:
-    """Mean accuracy of ``LinearSVC(C=1)`` over stratified k-fold CV (seed 001 §V-A-2).
+    """Mean accuracy of ``LinearSVC(C)`` over stratified k-fold CV (seed 001 §V-A-2; C = 1).
 
     ``strata`` and ``C`` as :func:`fold_decisions`.
     """
