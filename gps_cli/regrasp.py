@@ -123,7 +123,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                          "stable, a row each (0: the SVM's own boundary): the trade between "
                          "failed grasps passed and held ones regrasped")
     pr.add_argument("--sizes", type=int, nargs="+", default=[500, 1000],
-                    help="numbers of grasps to evaluate (capped at what was collected)")
+                    help="numbers of grasps to evaluate, the first N of each data set "
+                         "(capped at what was collected)")
     pr.add_argument("--save", type=Path, default=None,
                     help="write the dictionary and z-scoring (.npz) learned on all grasps")
     t = sub.add_parser("train", help="an object's regrasp policy with REPS (seed 001 §V-B)")
