@@ -51,7 +51,7 @@ def test_predictor_beats_chance_on_synthetic_grasps():
     assert noise < acc - 0.15
 
 
-def test_fold_predictions_come_from_the_folds_that_left_each_grasp_out():
+def test_fold_decisions_come_from_the_folds_that_left_each_grasp_out():
     # one indicator column per grasp and random labels: a fit that saw a grasp predicts it
     # from its own column; left out, its column is zero in training and nothing is learned
     rng = np.random.default_rng(0)
@@ -74,7 +74,7 @@ def test_strata_give_every_fold_each_data_set_in_proportion():
     assert [int(np.sum(y[t] & (origin[t] == 1))) for t in tests] == [10] * 5
 
 
-def _table(text: str, header: str, keys: int = 1) -> dict[tuple[str, ...], list[str]]:
+def _table(text: str, header: str, keys: int) -> dict[tuple[str, ...], list[str]]:
     """The rows of the markdown table after the line that starts ``header``, keyed by their
     first ``keys`` cells."""
     lines = text.splitlines()
