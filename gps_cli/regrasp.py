@@ -21,7 +21,6 @@ import dataclasses
 from pathlib import Path
 
 import numpy as np
-from sklearn.svm import LinearSVC
 from tqdm import tqdm
 
 from envs.regrasp_world import RegraspWorld, compose_adjustment
@@ -29,7 +28,7 @@ from gps.utils.config import load_yaml
 from gps.utils.io import atomic_write_text
 from regrasp.combined import CombinedPolicy, distill, load_combined, save_combined
 from regrasp.config import ADJUSTMENT_AXES, TARGETS, RegraspConfig
-from regrasp.data import GraspDataset, collect, load_dataset
+from regrasp.data import GraspDataset, collect, first, load_dataset, stacked
 from regrasp.evaluate import (
     ACTS,
     comparison_table,
@@ -53,6 +52,7 @@ from regrasp.predictor import (
     FeatureExtractor,
     fold_accuracy,
     fold_decisions,
+    linear_svm,
     modality_features,
     pooled,
     verdict_counts,
@@ -389,9 +389,8 @@ def _predictor(args: argparse.Namespace, config: RegraspConfig) -> int:
     results: dict[int, dict[str, float]] = {}
     totals: dict[int, int] = {}
     for n in sizes:
-        parts = {name: type(d)(*(a[:n] for a in d)) for name, d in sets.items()}
-        subset = type(next(iter(parts.values())))(
-            *(np.concatenate(a) for a in zip(*parts.values(), strict=True)))
+        parts = {name: first(d, n) for name, d in sets.items()}
+        subset = stacked(list(parts.values()))
         origin = np.concatenate([np.full(len(d.success), i) for i, d in enumerate(parts.values())])
         strata = origin * 2 + subset.success if len(parts) > 1 else None
         extractor = FeatureExtractor.fit(subset, config.features, seed=config.seed)
@@ -409,8 +408,7 @@ def _predictor(args: argparse.Namespace, config: RegraspConfig) -> int:
     rows = {name: (verdicts[origin == i], d.success)
             for i, (name, d) in enumerate(parts.items())}
     if held_out:
-        svm = LinearSVC(C=args.svm_c, max_iter=10000, random_state=config.seed)
-        svm.fit(feats["tactile"], subset.success)
+        svm = linear_svm(args.svm_c, config.seed).fit(feats["tactile"], subset.success)
         rows.update({f"{name} (held out)": (svm.decision_function(
             extractor.features(d, "tactile")), d.success) for name, d in held_out.items()})
     print(f"success rate of the data set: {100 * subset.success.mean():.1f} % of "
@@ -660,9 +658,10 @@ def _compare(args: argparse.Namespace) -> int:
                 if not np.array_equal(x.offsets, y.offsets):
                     raise ValueError(f"{fa} and {fb} hold different grasps of {n}: run each "
                                      "pair with the same --seed and --grasps")
-                for r in paired_comparison(x, y, pair):
-                    rates.setdefault((n, str(r["column"])), []).append((float(r["a"]),
-                                                                         float(r["b"])))
+                if args.plot:
+                    for r in paired_comparison(x, y, pair):
+                        rates.setdefault((n, str(r["column"])), []).append(
+                            (float(r["a"]), float(r["b"])))
             outcomes[n] = (pooled_outcomes(xs), pooled_outcomes(ys))
         comparisons = {n: paired_comparison(x, y, pair) for n, (x, y) in outcomes.items()}
     except (FileNotFoundError, ValueError) as err:

@@ -18,8 +18,9 @@ from __future__ import annotations
 import io
 import json
 import multiprocessing as mp
+from collections.abc import Sequence
 from pathlib import Path
-from typing import NamedTuple
+from typing import NamedTuple, TypeVar
 
 import numpy as np
 from tqdm import tqdm
@@ -28,7 +29,8 @@ from envs.regrasp_world import EpisodeConfig, GraspRecord, RegraspWorld
 from gps.utils.config import to_dict
 from gps.utils.io import atomic_write_bytes, atomic_write_text
 
-__all__ = ["FORMAT_VERSION", "GraspDataset", "collect", "load_dataset", "records_to_dataset"]
+__all__ = ["FORMAT_VERSION", "GraspDataset", "collect", "first", "load_dataset",
+           "records_to_dataset", "stacked"]
 
 FORMAT_VERSION = 2
 
@@ -50,6 +52,24 @@ class GraspDataset(NamedTuple):
     """(N,) held after the lift."""
     success: np.ndarray
     """(N,) held after the shaking."""
+
+
+R = TypeVar("R", bound=tuple)  # a NamedTuple of arrays
+
+
+def stacked(parts: Sequence[R]) -> R:
+    """NamedTuples of arrays concatenated field by field along the first axis, in order.
+
+    The parts are chunks of a data set or of a search, data sets, or evaluations.
+    """
+    if not parts:
+        raise ValueError("nothing to stack")
+    return type(parts[0])(*(np.concatenate(a) for a in zip(*parts, strict=True)))
+
+
+def first(records: R, n: int) -> R:
+    """The first ``n`` rows of every field of a NamedTuple of arrays."""
+    return type(records)(*(a[:n] for a in records))
 
 
 def records_to_dataset(records: list[GraspRecord], offsets: np.ndarray) -> GraspDataset:
@@ -146,6 +166,6 @@ def load_dataset(folder: Path, limit: int | None = None) -> GraspDataset:
     for f in files:
         with np.load(f) as z:
             parts.append(GraspDataset(*(z[k] for k in GraspDataset._fields)))
-    data = GraspDataset(*(np.concatenate(arrays) for arrays in zip(*parts, strict=True)))
-    return GraspDataset(*(a[:limit] for a in data)) if limit else data
+    data = stacked(parts)
+    return first(data, limit) if limit else data
 

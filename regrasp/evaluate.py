@@ -43,6 +43,7 @@ from gps.utils.config import to_dict
 from gps.utils.io import atomic_write_text
 from regrasp.combined import GENERAL, CombinedPolicy
 from regrasp.config import RegraspConfig
+from regrasp.data import stacked
 from regrasp.model import GraspModel
 from regrasp.policy import RegraspPolicy
 from regrasp.predictor import verdict_counts
@@ -294,7 +295,7 @@ def pooled_outcomes(parts: Sequence[EvalOutcomes]) -> EvalOutcomes:
     """
     if not parts:
         raise ValueError("no evaluations to pool")
-    return EvalOutcomes(*(np.concatenate(a) for a in zip(*parts, strict=True)))
+    return stacked(parts)
 
 
 def _rates(o: EvalOutcomes) -> dict[str, np.ndarray]:

@@ -32,11 +32,10 @@ from typing import Any
 
 import numpy as np
 import torch
-from sklearn.svm import LinearSVC
 
 from envs.tactile import mirror_pads
 from regrasp.data import GraspDataset
-from regrasp.predictor import FeatureExtractor
+from regrasp.predictor import FeatureExtractor, linear_svm
 from regrasp.sthmp import STHMPConfig, early_cells, sthmp_features
 
 __all__ = ["GraspModel", "mirror_split_signs"]
@@ -121,7 +120,7 @@ class GraspModel:
         signs = mirror_split_signs(components, antisymmetric_share)
         extractor = FeatureExtractor.fit(data, config, seed=seed)
         X = _descriptors(data.tactile, extractor.dictionary, config)
-        svm = LinearSVC(C=1.0, max_iter=10000, random_state=seed).fit(X, data.success)
+        svm = linear_svm(1.0, seed).fit(X, data.success)
         if not signs.any():
             mean, basis = _principal_axes(X, components, center=True)
         else:

@@ -21,7 +21,7 @@ from regrasp.data import GraspDataset
 from regrasp.sthmp import STHMPConfig, extract_patches, ksvd, sthmp_features, temporal_pyramid
 
 __all__ = ["MODALITIES", "FeatureExtractor", "cross_validate", "fold_accuracy", "fold_decisions",
-           "modality_features", "pooled", "verdict_counts"]
+           "linear_svm", "modality_features", "pooled", "verdict_counts"]
 
 MODALITIES = ("tactile", "fingers", "wrench", "orientation")
 
@@ -91,6 +91,14 @@ class FeatureExtractor:
                        {m: z[f"std_{m}"] for m in mods})
 
 
+def linear_svm(C: float = 1.0, seed: int = 0) -> LinearSVC:
+    """The predictor's classifier: liblinear's squared-hinge ``LinearSVC(C)``, seeded.
+
+    Without a seed liblinear shuffles with numpy's global state.
+    """
+    return LinearSVC(C=C, max_iter=10000, random_state=seed)
+
+
 def fold_decisions(X: np.ndarray, y: np.ndarray, folds: int = 5, seed: int = 0,
                    strata: np.ndarray | None = None, C: float = 1.0
                    ) -> tuple[np.ndarray, list[np.ndarray]]:
@@ -114,7 +122,7 @@ def fold_decisions(X: np.ndarray, y: np.ndarray, folds: int = 5, seed: int = 0,
     tests = []
     split = StratifiedKFold(folds, shuffle=True, random_state=seed)
     for train, test in split.split(X, y if strata is None else strata):
-        svm = LinearSVC(C=C, max_iter=10000, random_state=seed).fit(X[train], y[train])
+        svm = linear_svm(C, seed).fit(X[train], y[train])
         decision[test] = svm.decision_function(X[test])
         tests.append(test)
     return decision, tests

@@ -34,6 +34,7 @@ from tqdm import tqdm
 from envs.regrasp_world import compose_adjustment
 from gps.utils.io import atomic_write_bytes, atomic_write_text
 from regrasp.config import RegraspConfig, SearchConfig
+from regrasp.data import stacked
 from regrasp.model import GraspModel
 from regrasp.policy import GraspOutcome, regrasp_reward
 from regrasp.runner import GENERAL, GraspRunner
@@ -193,7 +194,7 @@ def load_search(folder: Path, offsets: np.ndarray) -> SearchResult:
     for i in range(n_chunks):
         with np.load(folder / f"chunk-{i:05d}.npz") as z:
             parts.append(SearchResult(*(z[k] for k in SearchResult._fields)))
-    result = SearchResult(*(np.concatenate(a) for a in zip(*parts, strict=True)))
+    result = stacked(parts)
     if not _same_grasps(result.offset, offsets):
         raise ValueError(f"{folder} searched other grasps than the transfer data set's "
                          f"{len(offsets)} failed ones; search again into an empty folder")

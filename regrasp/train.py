@@ -23,7 +23,7 @@ from gps.utils.config import to_dict
 from gps.utils.io import atomic_torch_save
 from gps.utils.plotting import pyplot, save_figure
 from regrasp.config import RegraspConfig
-from regrasp.data import GraspDataset, collect, load_dataset
+from regrasp.data import collect, load_dataset, stacked
 from regrasp.model import GraspModel
 from regrasp.policy import (
     Batch,
@@ -152,7 +152,7 @@ def fitted_model(data_dirs: Sequence[Path], config: RegraspConfig,
     a grown or recollected data set refits.
     """
     parts = [load_dataset(d) for d in data_dirs]
-    data = GraspDataset(*(np.concatenate(a) for a in zip(*parts, strict=True)))
+    data = stacked(parts)
     content = hashlib.sha1()
     for array in data:
         content.update(np.ascontiguousarray(array).tobytes())
