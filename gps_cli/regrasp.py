@@ -5,6 +5,7 @@ Subcommands:
     predictor  5-fold CV accuracy of the ST-HMP + linear SVM predictor per modality
     train      an object's grasp model and REPS regrasp policy, with its learning curve
     search     per failed grasp, a local search around its teacher (GPS's local policies)
+    mdgps      search and distil in turn, each search around the last student (MDGPS)
     distill    the combined network from the trained policies (Adam via TorchPolicyOpt, LM)
     eval       seed 000 Table 1: success after 0-3 regrasps and after 1 combined regrasp
     compare    two evaluations of the same grasps, grasp by grasp (McNemar's exact test)
@@ -27,7 +28,7 @@ from envs.regrasp_world import RegraspWorld, compose_adjustment
 from gps.utils.config import load_yaml
 from gps.utils.io import atomic_write_text
 from regrasp.combined import CombinedPolicy, distill, load_combined, save_combined
-from regrasp.config import ADJUSTMENT_AXES, TARGETS, RegraspConfig
+from regrasp.config import ADJUSTMENT_AXES, TARGETS, MDGPSConfig, RegraspConfig
 from regrasp.data import GraspDataset, collect, first, load_dataset, stacked
 from regrasp.evaluate import (
     ACTS,
@@ -46,6 +47,7 @@ from regrasp.evaluate import (
     write_outcomes,
     write_row,
 )
+from regrasp.mdgps import TEACHERS, mdgps, search_objects, search_table
 from regrasp.model import GraspModel
 from regrasp.predictor import (
     MODALITIES,
@@ -73,7 +75,6 @@ from regrasp.replicates import (
     replicate_table,
 )
 from regrasp.runner import GraspRunner
-from regrasp.search import search_object
 from regrasp.train import (
     fitted_model,
     load_curve,
@@ -147,6 +148,16 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                     help="result folder under DATA_ROOT (default: config distill.search_data "
                          "when it names one)")
     se.add_argument("--workers", type=int, default=1, help="simulator processes")
+    md = sub.add_parser("mdgps", help="MDGPS: search around the teachers, distil, search around "
+                        "the student, distil, ... (mdgps.iterations times)")
+    md.add_argument("--policies", type=Path, default=_POLICIES, help="the teachers' folder")
+    md.add_argument("--data-root", type=Path, default=Path("runs/regrasp"))
+    md.add_argument("--iterations", type=int, default=None,
+                    help="search-and-distil iterations (default: config mdgps.iterations); a "
+                         "rerun with more extends the run in --out")
+    md.add_argument("--out", type=Path, default=Path("runs/regrasp/mdgps"),
+                    help="the run's folder: searches, students, summary.md / .png")
+    md.add_argument("--workers", type=int, default=1, help="simulator processes")
     d = sub.add_parser("distill", help="the combined policy from the trained linear ones")
     _distill_arguments(d)
     d.add_argument("--out", type=Path, default=None,
@@ -359,6 +370,8 @@ def run(args: argparse.Namespace) -> int:
         return _probe(args, config)
     if args.action == "search":
         return _search(args, config)
+    if args.action == "mdgps":
+        return _mdgps(args, config)
     if args.action == "collect":
         out = args.out or Path("runs/regrasp") / args.object
         collect(config.episode_for(args.object), args.grasps, out, seed=args.seed,
@@ -584,28 +597,30 @@ def _search(args: argparse.Namespace, config: RegraspConfig) -> int:
         raise SystemExit(f"distill.search_data names {list(cfg.search_data)}; name the folder "
                          "to search into with --search-data")
     folder = args.data_root / (args.search_data or cfg.search_data[0])
-    general = fitted_model([args.data_root / n for n in cfg.training_objects], config,
-                           args.data_root)
-    combined = load_combined(args.prior, config) if args.prior else None
-    print("| object | failed grasps | prior held | best try held | mean reward: prior | "
-          "target |\n|---|---|---|---|---|---|")
-    for name in names:
-        data = load_dataset(args.data_root / cfg.transfer_data.get(name, name))
-        failed = ~data.success
-        tactile = data.tactile[failed]
-        if combined is not None:
-            prior = combined.correct(tactile)
-        else:
-            teacher = load_trained(args.policies / f"{name}.pt", config)
-            prior = teacher.correction(teacher.model.encode(tactile)[1])
-        result = search_object(name, data.offset[failed], prior, general, config,
-                               folder / name,
-                               f"combined:{args.prior}" if combined else "teachers",
-                               args.workers)
-        best = result.reward.max(axis=1)
-        print(f"| {name} | {len(best)} | {100 * np.mean(result.reward[:, 0] == 1):.1f} % | "
-              f"{100 * np.mean(best == 1):.1f} % | {result.reward[:, 0].mean():.3f} | "
-              f"{best.mean():.3f} |", flush=True)
+    prior = load_combined(args.prior, config) if args.prior else None
+    rows = search_objects(config, names, args.policies, args.data_root, folder, prior,
+                          f"combined:{args.prior}" if prior else TEACHERS, args.workers)
+    print(search_table(rows))
+    return 0
+
+
+def _mdgps(args: argparse.Namespace, config: RegraspConfig) -> int:
+    """``gps regrasp mdgps``: search and distil ``mdgps.iterations`` times; the summary."""
+    if args.iterations is not None:
+        try:
+            config = dataclasses.replace(config, mdgps=MDGPSConfig(iterations=args.iterations))
+        except ValueError as err:
+            raise SystemExit(f"--iterations: {err}") from None
+    try:
+        rows = mdgps(config, args.policies, args.data_root, args.out, args.workers)
+    except ValueError as err:
+        raise SystemExit(str(err)) from None
+    n = config.mdgps.iterations
+    print(search_table(rows))
+    print(f"\nthe last row per object is student {n}'s own correction, tried once per grasp; "
+          f"wrote {args.out / 'summary.md'}, {args.out / 'summary.png'}\nevaluate it: gps "
+          f"regrasp eval --combined-only --combined {args.out / f'iter-{n}' / 'combined.pt'} "
+          f"--out {args.out / 'eval'}")
     return 0
 
 

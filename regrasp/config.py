@@ -11,8 +11,8 @@ from gps.reps import BASELINES
 from gps.utils.config import ConfigError, from_dict, to_dict
 from regrasp.sthmp import STHMPConfig
 
-__all__ = ["ADJUSTMENT_AXES", "EXPLORATIONS", "TARGETS", "DistillConfig", "ObjectSettings",
-           "REPSRunConfig", "RegraspConfig", "SearchConfig"]
+__all__ = ["ADJUSTMENT_AXES", "EXPLORATIONS", "TARGETS", "DistillConfig", "MDGPSConfig",
+           "ObjectSettings", "REPSRunConfig", "RegraspConfig", "SearchConfig"]
 
 EXPLORATIONS = ("parameter", "action")
 """How a regrasp policy explores: in its weights (the seed's) or in its adjustment."""
@@ -238,6 +238,19 @@ class SearchConfig:
 
 
 @dataclass(frozen=True)
+class MDGPSConfig:
+    """Mirror-descent GPS over the teachers (``gps regrasp mdgps``, :mod:`regrasp.mdgps`)."""
+
+    iterations: int = 2
+    """Search-and-distil iterations: the first searches around the teachers, each later one
+    around the last student (round 20 measured two)."""
+
+    def __post_init__(self) -> None:
+        if self.iterations < 1:
+            raise ValueError(f"mdgps.iterations must be >= 1, got {self.iterations}")
+
+
+@dataclass(frozen=True)
 class RegraspConfig:
     """The whole regrasping run."""
 
@@ -264,6 +277,8 @@ class RegraspConfig:
     """Distillation into the combined policy."""
     search: SearchConfig = field(default_factory=SearchConfig)
     """Per-grasp local search (``distill.targets: search``)."""
+    mdgps: MDGPSConfig = field(default_factory=MDGPSConfig)
+    """Search-and-distil iterations (``gps regrasp mdgps``)."""
     seed: int = 0
     """Seed of dictionary learning, CV splits and policy sampling."""
 
