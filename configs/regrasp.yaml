@@ -56,4 +56,8 @@ odd_window: 1.0
 # distill.targets: search fits the results of `gps regrasp search` (per-grasp tries around
 # each teacher, paid by the REPS reward; docs/regrasp-rounds.md round 11) instead of the teachers.
 # The shipped table keeps the seed's method, the teachers.
+# gps regrasp mdgps: search-and-distil iterations from the teachers (MDGPS; iteration 2 held
+# 85.0 / 66.7 / 70.3 % and 81.8 % on the novel object over four distillations, round 20).
+mdgps:
+  iterations: 2
 seed: 0

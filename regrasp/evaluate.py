@@ -214,8 +214,11 @@ def evaluation_key(name: str, config: RegraspConfig, grasps: int, seed: int, act
     Nor is the code: after changing the simulator, evaluate afresh (``gps regrasp eval
     --fresh``).
     """
+    # mdgps is how students are made, not how a file is evaluated: left out, so that keys
+    # kept before it existed stay valid
+    settings = {k: v for k, v in to_dict(config).items() if k != "mdgps"}
     key = {"object": name, "grasps": int(grasps), "seed": int(seed), "act": act,
-           "own": _digest(own), "combined": _digest(combined), "config": to_dict(config)}
+           "own": _digest(own), "combined": _digest(combined), "config": settings}
     if combined_judge is not None:  # only when set: keys kept before it stay valid
         key["combined_judge"] = _digest(combined_judge)
     return dict(json.loads(json.dumps(key)))  # JSON's own form: tuples as lists

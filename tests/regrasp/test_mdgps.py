@@ -11,7 +11,14 @@ from test_predictor import _synthetic
 
 from gps_cli.main import main
 from regrasp.combined import distill, load_combined
-from regrasp.config import DistillConfig, ObjectSettings, RegraspConfig, SearchConfig
+from regrasp.config import (
+    DistillConfig,
+    MDGPSConfig,
+    ObjectSettings,
+    RegraspConfig,
+    SearchConfig,
+)
+from regrasp.evaluate import evaluation_key
 from regrasp.mdgps import mdgps, search_table
 from regrasp.model import GraspModel
 from regrasp.policy import LinearRegraspPolicy
@@ -86,3 +93,12 @@ def test_mdgps_command_checks_its_iterations_by_name(tmp_path):
         main(["regrasp", "mdgps", "--iterations", "0", "--data-root", str(tmp_path),
               "--out", str(tmp_path / "run")])
     assert not (tmp_path / "run").exists()
+
+
+def test_an_evaluation_key_does_not_change_with_the_iterations(tmp_path):
+    """How students are made is not how a file is evaluated: kept evaluations stay valid."""
+    config = RegraspConfig()
+    key = evaluation_key("box", config, 10, 1, "sample", None, None)
+    more = dataclasses.replace(config, mdgps=MDGPSConfig(iterations=5))
+    assert evaluation_key("box", more, 10, 1, "sample", None, None) == key
+    assert "mdgps" not in key["config"] and "search" in key["config"]
