@@ -598,9 +598,12 @@ def _search(args: argparse.Namespace, config: RegraspConfig) -> int:
                          "to search into with --search-data")
     folder = args.data_root / (args.search_data or cfg.search_data[0])
     prior = load_combined(args.prior, config) if args.prior else None
-    rows = search_objects(config, names, args.policies, args.data_root, folder, prior,
-                          f"combined:{args.prior}" if prior else TEACHERS, args.workers)
-    print(search_table(rows))
+    try:
+        rows = search_objects(config, names, args.policies, args.data_root, folder, prior,
+                              f"combined:{args.prior}" if prior else TEACHERS, args.workers)
+    except (FileNotFoundError, ValueError) as err:
+        raise SystemExit(str(err)) from None
+    print(search_table(rows, iterations=False))
     return 0
 
 
@@ -613,7 +616,7 @@ def _mdgps(args: argparse.Namespace, config: RegraspConfig) -> int:
             raise SystemExit(f"--iterations: {err}") from None
     try:
         rows = mdgps(config, args.policies, args.data_root, args.out, args.workers)
-    except ValueError as err:
+    except (FileNotFoundError, ValueError) as err:
         raise SystemExit(str(err)) from None
     n = config.mdgps.iterations
     print(search_table(rows))

@@ -243,7 +243,8 @@ class MDGPSConfig:
 
     iterations: int = 2
     """Search-and-distil iterations: the first searches around the teachers, each later one
-    around the last student (round 20 measured two)."""
+    around the last student. On the shipped teachers the second lifted the combined policy
+    and a third added nothing on fresh grasps (rounds 20–21)."""
 
     def __post_init__(self) -> None:
         if self.iterations < 1:

@@ -90,6 +90,9 @@ def search_objects(config: RegraspConfig, names: list[str], policies: Path, data
 
     Returns:
         One row per object, in ``names``'s order.
+
+    Raises:
+        FileNotFoundError: ``prior`` is None and an object has no teacher in ``policies``.
     """
     general = fitted_model([data_root / n for n in config.distill.training_objects], config,
                            data_root)
@@ -101,7 +104,11 @@ def search_objects(config: RegraspConfig, names: list[str], policies: Path, data
         if prior is not None:
             start = prior.correct(tactile)
         else:
-            teacher = load_trained(policies / f"{name}.pt", config)
+            path = policies / f"{name}.pt"
+            if not path.is_file():
+                raise FileNotFoundError(f"no teacher {path}: train it first (`gps regrasp "
+                                        f"train --object {name} --out {policies}`)")
+            teacher = load_trained(path, config)
             start = teacher.correction(teacher.model.encode(tactile)[1])
         result = search_object(name, data.offset[failed], start, general, config,
                                folder / name, prior_label, workers)
@@ -109,11 +116,17 @@ def search_objects(config: RegraspConfig, names: list[str], policies: Path, data
     return rows
 
 
-def search_table(rows: list[IterationRow]) -> str:
-    """Markdown table of search rows (``gps regrasp search`` and ``mdgps`` print it)."""
-    lines = ["| iteration | object | failed grasps | prior held | best try held | mean reward: "
-             "prior | target |", "|---|---|---|---|---|---|---|"]
-    lines += [f"| {r.iteration} | {r.object} | {r.failed} | {100 * r.prior_held:.1f} % | "
+def search_table(rows: list[IterationRow], iterations: bool = True) -> str:
+    """Markdown table of search rows, as ``gps regrasp mdgps`` and ``search`` print them.
+
+    ``iterations``: the iteration column; ``search`` leaves it out, since one search does not
+    know which MDGPS iteration it is.
+    """
+    head = (("| iteration " if iterations else "") + "| object | failed grasps | prior held "
+            "| best try held | mean reward: prior | target |")
+    lines = [head, "|---" * head.count("| ") + "|"]
+    lines += [(f"| {r.iteration} " if iterations else "")
+              + f"| {r.object} | {r.failed} | {100 * r.prior_held:.1f} % | "
               f"{100 * r.best_held:.1f} % | {r.prior_reward:.3f} | {r.target_reward:.3f} |"
               for r in rows]
     return "\n".join(lines)

@@ -6,6 +6,7 @@ import json
 
 import numpy as np
 import pytest
+import yaml
 from test_combined import _CFG, _write
 from test_predictor import _synthetic
 
@@ -88,11 +89,19 @@ def test_each_search_is_centred_on_the_last_student_and_each_student_fits_its_ow
     assert json.loads((out / "config.json").read_text())["search"]["samples"] == 2
 
 
-def test_mdgps_command_checks_its_iterations_by_name(tmp_path):
+def test_mdgps_command_checks_its_iterations_and_teachers_by_name(tmp_path):
     with pytest.raises(SystemExit, match=r"--iterations: mdgps.iterations must be >= 1, got 0"):
         main(["regrasp", "mdgps", "--iterations", "0", "--data-root", str(tmp_path),
               "--out", str(tmp_path / "run")])
     assert not (tmp_path / "run").exists()
+    _run(tmp_path)
+    (tmp_path / "policies" / "box.pt").unlink()
+    cfg = tmp_path / "small.yaml"
+    cfg.write_text(yaml.safe_dump({"features": dataclasses.asdict(_CFG),
+                                   "distill": {"training_objects": ["box"]}}))
+    with pytest.raises(SystemExit, match=r"no teacher .*box.pt: train it first"):
+        main(["regrasp", "--config", str(cfg), "mdgps", "--policies", str(tmp_path / "policies"),
+              "--data-root", str(tmp_path), "--out", str(tmp_path / "run")])
 
 
 def test_an_evaluation_key_does_not_change_with_the_iterations(tmp_path):
