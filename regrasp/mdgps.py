@@ -39,7 +39,7 @@ from regrasp.data import load_dataset
 from regrasp.search import SearchResult, search_object
 from regrasp.train import fitted_model, load_trained
 
-__all__ = ["IterationRow", "mdgps", "search_objects", "search_table", "summary_plot"]
+__all__ = ["TEACHERS", "IterationRow", "mdgps", "search_objects", "search_table", "summary_plot"]
 
 TEACHERS = "teachers"
 """The prior label of a search around each object's own REPS teacher."""
