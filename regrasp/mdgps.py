@@ -34,7 +34,7 @@ from gps.utils.config import to_dict
 from gps.utils.io import atomic_write_text
 from gps.utils.plotting import pyplot, save_figure
 from regrasp.combined import CombinedPolicy, distill, load_combined, save_combined
-from regrasp.config import RegraspConfig
+from regrasp.config import MDGPSConfig, RegraspConfig
 from regrasp.data import load_dataset
 from regrasp.search import SearchResult, search_object
 from regrasp.train import fitted_model, load_trained
@@ -135,8 +135,9 @@ def search_table(rows: list[IterationRow], iterations: bool = True) -> str:
 def _check_folder(out: Path, config: RegraspConfig) -> None:
     """Bind ``out`` to ``config``: a rerun with another config is refused, not mixed in."""
     path = out / "config.json"
-    mine = json.dumps(to_dict(dataclasses.replace(config, mdgps=type(config.mdgps)())),
-                      indent=1, sort_keys=True)
+    # the iterations are left out: a longer run may extend a shorter one
+    mine = json.dumps(to_dict(dataclasses.replace(config, mdgps=MDGPSConfig())), indent=1,
+                      sort_keys=True)
     if path.is_file():
         if path.read_text() != mine:
             raise ValueError(f"{out} holds an MDGPS run of another config ({path} differs); "
