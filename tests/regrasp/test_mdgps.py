@@ -42,8 +42,11 @@ def _run(tmp_path):
                  tmp_path / "policies" / "box.pt", RegraspConfig(features=_CFG))
     config = RegraspConfig(
         features=_CFG, objects={"box": ObjectSettings(mass=0.4)},
+        # Adam's network is the student (the shipped fitter's): MINPACK's LM on a problem this
+        # small and ill-posed (7 training grasps) can differ in its last bits between calls
+        # in one process, which the refit comparison below would read as another fit
         distill=DistillConfig(hidden=1, iterations=100, patience=50, lm_max_nfev=50,
-                              lm_patience=0, fitter="lm", training_objects=("box",)),
+                              lm_patience=0, fitter="adam", training_objects=("box",)),
         search=SearchConfig(samples=2, chunk=4))
     return data, config
 
