@@ -28,7 +28,7 @@ from envs.regrasp_world import RegraspWorld, compose_adjustment
 from gps.utils.config import load_yaml
 from gps.utils.io import atomic_write_text
 from regrasp.combined import CombinedPolicy, distill, load_combined, save_combined
-from regrasp.config import ADJUSTMENT_AXES, TARGETS, MDGPSConfig, RegraspConfig
+from regrasp.config import ADJUSTMENT_AXES, TARGETS, RegraspConfig
 from regrasp.data import GraspDataset, collect, first, load_dataset, stacked
 from regrasp.evaluate import (
     ACTS,
@@ -611,7 +611,8 @@ def _mdgps(args: argparse.Namespace, config: RegraspConfig) -> int:
     """``gps regrasp mdgps``: search and distil ``mdgps.iterations`` times; the summary."""
     if args.iterations is not None:
         try:
-            config = dataclasses.replace(config, mdgps=MDGPSConfig(iterations=args.iterations))
+            config = dataclasses.replace(config, mdgps=dataclasses.replace(
+                config.mdgps, iterations=args.iterations))
         except ValueError as err:
             raise SystemExit(f"--iterations: {err}") from None
     try:
