@@ -133,6 +133,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     t.add_argument("--data", type=Path, default=None, help="data set (default runs/regrasp/OBJECT)")
     t.add_argument("--grasps", type=int, default=300, help="grasps to collect if it is empty")
     t.add_argument("--updates", type=int, default=None, help="REPS updates (default: config)")
+    t.add_argument("--seed", type=int, default=None,
+                   help="training seed (default: config seed): the grasp model's dictionary, "
+                        "SVM and PCA, REPS's grasps and draws, and a data set collected here; "
+                        "another seed is a replicate of the teacher, give it its own --out")
     t.add_argument("--workers", type=int, default=1, help="simulator processes")
     t.add_argument("--out", type=Path, default=_POLICIES)
     se = sub.add_parser("search", help="per failed transfer grasp, a local search around its "
@@ -325,8 +329,7 @@ def run(args: argparse.Namespace) -> int:
     """Run the chosen subcommand; returns the exit status."""
     config = load_yaml(RegraspConfig, args.config)
     if args.action == "train":
-        if args.updates is not None:
-            config = config.with_reps(args.object, updates=args.updates)
+        config = _train_config(args, config)
         learned = train_object(args.object, config, args.data or Path("runs/regrasp") /
                                args.object, grasps=args.grasps, workers=args.workers,
                                checkpoint_path=args.out / f"{args.object}.reps.pt")
@@ -452,6 +455,15 @@ def _named_datasets(folders: list[Path], flag: str) -> dict[str, GraspDataset]:
         raise SystemExit(f"{flag}: two folders named {twice[0]!r}; each data set is shown by "
                          "its folder's name")
     return {name: load_dataset(f) for name, f in zip(names, folders, strict=True)}
+
+
+def _train_config(args: argparse.Namespace, config: RegraspConfig) -> RegraspConfig:
+    """The config ``train`` runs: ``--updates`` for the object's search, ``--seed`` for all."""
+    if args.updates is not None:
+        config = config.with_reps(args.object, updates=args.updates)
+    if args.seed is not None:
+        config = dataclasses.replace(config, seed=args.seed)
+    return config
 
 
 def _distill_config(args: argparse.Namespace, config: RegraspConfig,

@@ -176,7 +176,8 @@ def save_trained(trained: TrainedObject, path: Path, config: RegraspConfig) -> N
     """Write a trained object atomically (plain tensors, ``weights_only`` loadable)."""
     state = {"name": trained.name, "model": trained.model.state_dict(),
              **trained.policy.state_dict(), "curve": list(trained.curve),
-             "seconds": trained.seconds, "reps": to_dict(config.reps_for(trained.name))}
+             "seconds": trained.seconds, "reps": to_dict(config.reps_for(trained.name)),
+             "seed": config.seed}
     atomic_torch_save(path, state)
 
 

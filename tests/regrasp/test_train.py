@@ -1,14 +1,17 @@
 """A trained object's file (policy, learning curve and batch size come back as saved), and an
 object's own REPS settings (`object_reps`), from the config to a real-sim training."""
 
+import argparse
 import dataclasses
 
 import numpy as np
 import pytest
+import torch
 from test_combined import _CFG
 from test_predictor import _synthetic
 
 from gps.utils.config import ConfigError, load_yaml
+from gps_cli.regrasp import _train_config, add_arguments
 from regrasp.config import RegraspConfig, REPSRunConfig
 from regrasp.model import GraspModel
 from regrasp.policy import LinearRegraspPolicy
@@ -19,15 +22,28 @@ def test_trained_file_gives_back_its_policy_curve_and_regrasps_per_update(tmp_pa
     model = GraspModel.fit(_synthetic(n=60, seed=0), _CFG, components=20)
     policy = LinearRegraspPolicy(np.random.default_rng(0).normal(0, 0.01, 30),
                                  np.eye(6) * 1e-6, "action")
-    config = RegraspConfig(features=_CFG, reps=REPSRunConfig(samples_per_update=7))
+    config = RegraspConfig(features=_CFG, reps=REPSRunConfig(samples_per_update=7), seed=3)
     path = tmp_path / "cylinder.pt"
     save_trained(TrainedObject("cylinder", model, policy, [0.1, 0.4, 0.45], 3.0), path, config)
+    assert torch.load(path, weights_only=True)["seed"] == 3  # which replicate of the teacher
     # the curve's x axis (`gps regrasp curves`) is update × this file's own batch size,
     # not the batch size of the config the command runs with
     assert load_curve(path) == ([0.1, 0.4, 0.45], 7)
     again = load_trained(path, RegraspConfig(features=_CFG))
     np.testing.assert_array_equal(again.policy.W, policy.W)
     assert again.curve == [0.1, 0.4, 0.45] and again.name == "cylinder"
+
+
+def test_train_seed_and_updates_change_only_what_they_name():
+    parser = argparse.ArgumentParser()
+    add_arguments(parser)
+    config = RegraspConfig(seed=0, object_reps={"ball": {"updates": 3, "min_std": 0.3}})
+    args = parser.parse_args(["train", "--object", "ball", "--seed", "4", "--updates", "7"])
+    run = _train_config(args, config)
+    assert run.seed == 4
+    assert run.reps_for("ball") == dataclasses.replace(config.reps_for("ball"), updates=7)
+    assert run.reps == config.reps and run.reps_for("box") == config.reps
+    assert _train_config(parser.parse_args(["train", "--object", "ball"]), config) == config
 
 
 def test_object_reps_changes_one_objects_search_and_names_a_bad_key(tmp_path):
