@@ -11,6 +11,7 @@ Subcommands:
     compare    two evaluations of the same grasps, grasp by grasp (McNemar's exact test)
     spread     Table 1's cells over replicated evaluations, two sets by Welch's t-test
     replicate  distil with several seeds, evaluate each combined policy, and their spread
+    replicate-teacher  train one teacher with several seeds, evaluate each, and their spread
     probe      how much of the grasp error the features carry (linear and nonlinear ceilings)
     curves     learning curves of several policy folders in one PNG
 """
@@ -210,10 +211,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     rp.add_argument("--seeds", type=int, nargs="+", required=True,
                     help="distillation seeds (the split and the initial weights)")
     rp.add_argument("--objects", nargs="+", default=["cylinder", "box", "ball", "novel"])
-    rp.add_argument("--grasps", type=int, default=100, help="random grasps per object")
-    rp.add_argument("--eval-seed", type=int, default=1,
-                    help="seed of the evaluation's random grasps (the shipped table: 1)")
-    rp.add_argument("--workers", type=int, default=1, help="simulator processes")
     rp.add_argument("--combined-judge", choices=JUDGES, default="general",
                     help=_JUDGE_HELP)
     rp.add_argument("--out", type=Path, required=True,
@@ -221,14 +218,25 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                          "rerun resumes: a seed's combined.pt is kept and its evaluated "
                          "objects are read back (delete OUT, or use another, after changing "
                          "the teachers)")
-    rp.add_argument("--vs", type=Path, nargs="+", default=None, metavar="EVAL",
-                    help="`eval --out` folders of another set, on the same grasps: the table "
-                         "adds the difference and Welch's p (as `spread --vs`)")
-    rp.add_argument("--labels", nargs="+", default=None,
-                    help="a label for these replicates and one for --vs's (default: OUT's "
-                         "name, vs)")
-    rp.add_argument("--plot", type=Path, default=None, metavar="PNG",
-                    help="every replicate's rate as dots (as `spread --plot`)")
+    _replicate_arguments(rp)
+    rt = sub.add_parser("replicate-teacher", help="train one object's teacher with each of "
+                        "several seeds (train --seed) and evaluate each on the same grasps: "
+                        "the spread over training draws of one config")
+    rt.add_argument("--object", required=True, choices=("cylinder", "box", "ball", "novel"))
+    rt.add_argument("--data", type=Path, default=None,
+                    help="collected data set, every draw's (default runs/regrasp/OBJECT)")
+    rt.add_argument("--updates", type=int, default=None, help="REPS updates (default: config)")
+    rt.add_argument("--seeds", type=int, nargs="+", required=True,
+                    help="training seeds: the grasp model's dictionary, SVM and PCA, REPS's "
+                         "grasps and draws")
+    rt.add_argument("--act", choices=ACTS, default="sample",
+                    help="how the policies act in the evaluation (as `eval --act`)")
+    rt.add_argument("--out", type=Path, required=True,
+                    help="folder: OUT/seed-N/OBJECT.pt (with its curve) and OUT/seed-N/eval "
+                         "per seed; a rerun resumes: a trained seed is kept, a killed "
+                         "training goes on from its REPS checkpoint, and evaluated seeds are "
+                         "read back (use another OUT after changing the config)")
+    _replicate_arguments(rt)
     co = sub.add_parser("compare", help="two evaluations of the same grasps, grasp by grasp "
                         "(McNemar's exact test per Table 1 column)")
     co.add_argument("evals", type=Path, nargs="+", metavar="EVAL",
@@ -325,19 +333,29 @@ def _distill_arguments(p: argparse.ArgumentParser) -> None:
                         "distill.transfer_data)")
 
 
+def _replicate_arguments(p: argparse.ArgumentParser) -> None:
+    """The evaluation and report options ``replicate`` and ``replicate-teacher`` share."""
+    p.add_argument("--grasps", type=int, default=100, help="random grasps per object")
+    p.add_argument("--eval-seed", type=int, default=1,
+                   help="seed of the evaluation's random grasps (the shipped table: 1)")
+    p.add_argument("--workers", type=int, default=1, help="simulator processes")
+    p.add_argument("--vs", type=Path, nargs="+", default=None, metavar="EVAL",
+                   help="`eval --out` folders of another set, on the same grasps: the table "
+                        "adds the difference and Welch's p (as `spread --vs`)")
+    p.add_argument("--labels", nargs="+", default=None,
+                   help="a label for these replicates and one for --vs's (default: OUT's "
+                        "name, vs)")
+    p.add_argument("--plot", type=Path, default=None, metavar="PNG",
+                   help="every replicate's rate as dots (as `spread --plot`)")
+
+
 def run(args: argparse.Namespace) -> int:
     """Run the chosen subcommand; returns the exit status."""
     config = load_yaml(RegraspConfig, args.config)
     if args.action == "train":
-        config = _train_config(args, config)
-        learned = train_object(args.object, config, args.data or Path("runs/regrasp") /
-                               args.object, grasps=args.grasps, workers=args.workers,
-                               checkpoint_path=args.out / f"{args.object}.reps.pt")
-        save_trained(learned, args.out / f"{args.object}.pt", config)
-        plot_curve(learned.curve, args.object, args.out / f"{args.object}-curve.png",
-                   config.reps_for(args.object).samples_per_update)
-        print(f"{args.object}: rewards {[round(r, 3) for r in learned.curve]}, "
-              f"{learned.seconds:.0f} s -> {args.out / (args.object + '.pt')}")
+        _train(args.object, _train_config(config, args.object, args.updates, args.seed),
+               args.data or Path("runs/regrasp") / args.object, args.grasps, args.workers,
+               args.out)
         return 0
     if args.action == "distill":
         config = _distill_config(args, config, args.seed)
@@ -355,6 +373,8 @@ def run(args: argparse.Namespace) -> int:
         return 0
     if args.action == "replicate":
         return _replicate(args, config)
+    if args.action == "replicate-teacher":
+        return _replicate_teacher(args, config)
     if args.action == "compare":
         return _compare(args)
     if args.action == "spread":
@@ -457,12 +477,31 @@ def _named_datasets(folders: list[Path], flag: str) -> dict[str, GraspDataset]:
     return {name: load_dataset(f) for name, f in zip(names, folders, strict=True)}
 
 
-def _train_config(args: argparse.Namespace, config: RegraspConfig) -> RegraspConfig:
-    """The config ``train`` runs: ``--updates`` for the object's search, ``--seed`` for all."""
-    if args.updates is not None:
-        config = config.with_reps(args.object, updates=args.updates)
-    if args.seed is not None:
-        config = dataclasses.replace(config, seed=args.seed)
+def _train(name: str, config: RegraspConfig, data: Path, grasps: int, workers: int,
+           out: Path) -> None:
+    """Train ``name``'s teacher into ``out``: ``NAME.pt``, its curve, its rewards printed.
+
+    A killed training resumes from ``out/NAME.reps.pt``.
+    """
+    learned = train_object(name, config, data, grasps=grasps, workers=workers,
+                           checkpoint_path=out / f"{name}.reps.pt")
+    save_trained(learned, out / f"{name}.pt", config)
+    plot_curve(learned.curve, name, out / f"{name}-curve.png",
+               config.reps_for(name).samples_per_update)
+    print(f"{name}: rewards {[round(r, 3) for r in learned.curve]}, "
+          f"{learned.seconds:.0f} s -> {out / (name + '.pt')}", flush=True)
+
+
+def _train_config(config: RegraspConfig, name: str, updates: int | None,
+                  seed: int | None) -> RegraspConfig:
+    """The config ``train`` runs: ``updates`` for ``name``'s search, ``seed`` for all.
+
+    None keeps the config's value.
+    """
+    if updates is not None:
+        config = config.with_reps(name, updates=updates)
+    if seed is not None:
+        config = dataclasses.replace(config, seed=seed)
     return config
 
 
@@ -548,12 +587,7 @@ def _evaluate(config: RegraspConfig, names: list[str], policies: Path,
 
 def _replicate(args: argparse.Namespace, config: RegraspConfig) -> int:
     """``gps regrasp replicate --seeds ...``: distil per seed, evaluate, and the spread."""
-    if len(set(args.seeds)) != len(args.seeds):
-        raise SystemExit(f"--seeds: {args.seeds} repeat a seed; give each once")
-    labels = args.labels or [args.out.name, "vs"][:1 + bool(args.vs)]
-    if len(labels) != 1 + bool(args.vs) or len(set(labels)) != len(labels):
-        raise SystemExit(f"--labels: {labels}: give {1 + bool(args.vs)} different labels")
-    _require_rows(args.vs or [], "--vs: ")
+    labels = _replicate_labels(args)
     _distill_config(args, config, None)  # bad distillation flags exit before any work
     evals = []
     for seed in args.seeds:
@@ -568,8 +602,52 @@ def _replicate(args: argparse.Namespace, config: RegraspConfig) -> int:
                   folder / "eval", args.grasps, args.workers, args.eval_seed, individual=False,
                   judge=args.combined_judge)
         evals.append(folder / "eval")
+    return _replicate_report(args, labels, evals, ("combined_1",))
+
+
+def _replicate_teacher(args: argparse.Namespace, config: RegraspConfig) -> int:
+    """``gps regrasp replicate-teacher --object NAME --seeds ...``: the spread over draws.
+
+    Each seed trains the teacher as ``train --seed S`` does, on one data set, and is evaluated
+    as ``eval --individual-only`` with the run's config (the draws differ by training alone,
+    and each evaluates the same grasps as that command).
+    """
+    labels = _replicate_labels(args)
+    data = args.data or Path("runs/regrasp") / args.object
+    if not any(data.glob("chunk-*.npz")):  # one data set for every draw, not one per seed
+        raise SystemExit(f"--data: no data set in {data}; collect it first (gps regrasp "
+                         f"collect --object {args.object} --out {data})")
+    evals = []
+    for seed in args.seeds:
+        folder = args.out / f"seed-{seed}"
+        if (folder / f"{args.object}.pt").is_file():
+            print(f"seed {seed}: kept {folder / (args.object + '.pt')}")
+        else:
+            print(f"seed {seed}: training", flush=True)
+            _train(args.object, _train_config(config, args.object, args.updates, seed), data, 0,
+                   args.workers, folder)
+        _evaluate(config, [args.object], folder, None, folder / "eval", args.grasps,
+                  args.workers, args.eval_seed, act=args.act, need_individual=True)
+        evals.append(folder / "eval")
+    return _replicate_report(args, labels, evals, ("after_1", "after_2", "after_3"))
+
+
+def _replicate_labels(args: argparse.Namespace) -> list[str]:
+    """The replicates' and ``--vs``'s labels; bad ``--seeds``, ``--labels``, ``--vs`` exit."""
+    if len(set(args.seeds)) != len(args.seeds):
+        raise SystemExit(f"--seeds: {args.seeds} repeat a seed; give each once")
+    labels = args.labels or [args.out.name, "vs"][:1 + bool(args.vs)]
+    if len(labels) != 1 + bool(args.vs) or len(set(labels)) != len(labels):
+        raise SystemExit(f"--labels: {labels}: give {1 + bool(args.vs)} different labels")
+    _require_rows(args.vs or [], "--vs: ")
+    return labels
+
+
+def _replicate_report(args: argparse.Namespace, labels: list[str], evals: list[Path],
+                      columns: tuple[str, ...]) -> int:
+    """The spread of ``columns`` over ``evals`` (and ``--vs``): printed, ``OUT/spread.md``."""
     groups = dict(zip(labels, [evals, args.vs] if args.vs else [evals], strict=True))
-    rows = [r for r in replicate_summary(groups) if r.column == "combined_1"]
+    rows = [r for r in replicate_summary(groups) if r.column in columns]
     table = replicate_table(rows)
     atomic_write_text(args.out / "spread.md", table + "\n")
     print(table)

@@ -119,3 +119,51 @@ def test_replicate_distils_each_seed_as_distill_does_and_a_rerun_resumes(tmp_pat
     with pytest.raises(SystemExit, match=r"--transfer-data: expected OBJECT=FOLDER"):
         main([*base, "replicate", "--seeds", "5", "--transfer-data", "box", "--out", str(out)])
     assert not (out / "seed-5").exists()
+
+
+def test_replicate_teacher_trains_each_seed_as_train_does_and_a_rerun_resumes(tmp_path, capsys):
+    """Two training draws of a one-update cylinder teacher on 24 real grasps, each evaluated
+    on the same two real grasps (individual columns)."""
+    run_yaml = tmp_path / "run.yaml"
+    run_yaml.write_text(yaml.safe_dump({
+        "features": {"atoms": 20, "ksvd_iterations": 3, "training_patches": 2000},
+        "antisymmetric_share": 0.0,
+        "reps": {"updates": 1, "samples_per_update": 4, "exploration": "action"}}))
+    base = ["regrasp", "--config", str(run_yaml)]
+    data, out = tmp_path / "cylinder", tmp_path / "draws"
+    with pytest.raises(SystemExit, match=f"--data: no data set in {data}; collect it first"):
+        main([*base, "replicate-teacher", "--object", "cylinder", "--data", str(data),
+              "--seeds", "0", "--out", str(out)])
+    assert not out.exists()
+    assert main([*base, "collect", "--object", "cylinder", "--grasps", "24", "--out",
+                 str(data)]) == 0
+    cmd = [*base, "replicate-teacher", "--object", "cylinder", "--data", str(data), "--seeds",
+           "0", "1", "--grasps", "2", "--out", str(out)]
+    assert main(cmd) == 0
+    assert main([*base, "train", "--object", "cylinder", "--data", str(data), "--seed", "1",
+                 "--out", str(tmp_path / "one")]) == 0
+    files = [torch.load(f, weights_only=True) for f in (
+        out / "seed-0" / "cylinder.pt", out / "seed-1" / "cylinder.pt",
+        tmp_path / "one" / "cylinder.pt")]
+    assert [f["seed"] for f in files] == [0, 1, 1]
+    weights = [f["mean"].numpy() for f in files]
+    np.testing.assert_array_equal(weights[1], weights[2])  # train --seed 1's draw
+    assert not np.array_equal(weights[0], weights[1])
+    rows = [read_rows(out / f"seed-{s}" / "eval")[0] for s in (0, 1)]
+    spread = (out / "spread.md").read_text()
+    for column in ("after_1", "after_2", "after_3"):
+        mean = 100 * np.mean([float(r[column]) for r in rows])
+        assert f"| cylinder | {column} | {mean:.1f} ± " in spread
+    assert "combined_1" not in spread
+    stamps = [(out / f"seed-{s}" / "eval" / "grasps" / "cylinder.csv").stat().st_mtime_ns
+              for s in (0, 1)]
+    capsys.readouterr()
+    assert main(cmd) == 0  # both draws and their evaluations read back
+    printed = capsys.readouterr().out
+    assert printed.count("cylinder: kept from") == 2
+    assert "seed 0: kept" in printed and "seed 1: kept" in printed and "training" not in printed
+    assert stamps == [(out / f"seed-{s}" / "eval" / "grasps" / "cylinder.csv").stat().st_mtime_ns
+                      for s in (0, 1)]
+    with pytest.raises(SystemExit, match=r"--seeds: \[2, 2\] repeat a seed"):
+        main([*cmd[:-5], "--seeds", "2", "2", "--out", str(out)])
+    assert not (out / "seed-2").exists()
