@@ -10,7 +10,7 @@ from test_combined import _CFG
 from test_predictor import _synthetic
 
 from gps.utils.config import ConfigError, load_yaml
-from gps_cli.regrasp import _train_config
+from gps_cli.regrasp.steps import train_config
 from regrasp.config import RegraspConfig, REPSRunConfig
 from regrasp.model import GraspModel
 from regrasp.policy import LinearRegraspPolicy
@@ -35,11 +35,11 @@ def test_trained_file_gives_back_its_policy_curve_and_regrasps_per_update(tmp_pa
 
 def test_train_seed_and_updates_change_only_what_they_name():
     config = RegraspConfig(seed=0, object_reps={"ball": {"updates": 3, "min_std": 0.3}})
-    run = _train_config(config, "ball", 7, 4)
+    run = train_config(config, "ball", 7, 4)
     assert run.seed == 4
     assert run.reps_for("ball") == dataclasses.replace(config.reps_for("ball"), updates=7)
     assert run.reps == config.reps and run.reps_for("box") == config.reps
-    assert _train_config(config, "ball", None, None) == config
+    assert train_config(config, "ball", None, None) == config
 
 
 def test_object_reps_changes_one_objects_search_and_names_a_bad_key(tmp_path):

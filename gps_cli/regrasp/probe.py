@@ -1,0 +1,140 @@
+"""``gps regrasp probe``: how much of the grasp error the features carry."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+import numpy as np
+from tqdm import tqdm
+
+from envs.regrasp_world import RegraspWorld, compose_adjustment
+from regrasp.config import RegraspConfig
+from regrasp.data import GraspDataset, load_dataset
+from regrasp.model import GraspModel
+from regrasp.predictor import pooled
+from regrasp.probe import (
+    ORACLE_SUBSETS,
+    error_r2,
+    least_squares_policy,
+    nonlinear_readout,
+    partial_undo,
+    r2_score,
+)
+from regrasp.runner import GraspRunner
+from regrasp.train import fitted_model, load_trained
+
+
+def probe(args: argparse.Namespace, config: RegraspConfig) -> int:
+    """``gps regrasp probe --object NAME``: the R² table and the runs its options ask for."""
+    data_dir = args.data or Path("runs/regrasp") / args.object
+    data = load_dataset(data_dir)
+    if args.start:
+        _probe_start(config, args.object, data, args.start)
+    if args.policies:
+        _probe_policies(args.policies, config, data)
+    if not (args.components or args.simulate or args.oracle or args.ceiling):
+        return 0
+    model = fitted_model([data_dir], config, data_dir)
+    failed = ~data.success
+    phi = model.encode(data.tactile[failed])[1]
+    offsets = data.offset[failed]
+    if args.components:
+        print(f"{args.object}: {int(failed.sum())} failed grasps of {len(failed)}; out-of-fold "
+              "R² of the hand-frame error from k PCA features")
+        print("| k | x | y | z | roll | pitch | yaw |\n|---|---|---|---|---|---|---|")
+    for k in args.components:
+        r2 = error_r2(phi[:, :k], offsets, seed=config.seed)
+        print(f"| {k} | " + " | ".join(f"{v:.2f}" for v in r2) + " |")
+    if args.simulate:
+        k, n = config.reps.components, min(args.simulate, len(offsets))
+        W = least_squares_policy(phi[:, :k], offsets)
+        with GraspRunner(config.episode_for(args.object), {"own": model}, "own",
+                         args.workers) as runner:
+            results = runner.run(compose_adjustment(offsets[:n], phi[:n, :k] @ W.T), "always")
+        held = np.mean([r.held for r in results])
+        stable = np.mean([r.stable["own"] for r in results])
+        print(f"least-squares linear policy ({k} features, fitted on all failed grasps) on the "
+              f"first {n}: held {100 * held:.1f} %, predicted stable {100 * stable:.1f} %")
+    if args.oracle:
+        n = min(args.oracle, len(offsets))
+        print(f"oracle regrasps of the first {n} failed grasps (exact undo of some components)")
+        print("| undone | held after 1 regrasp |\n|---|---|")
+        with GraspRunner(config.episode_for(args.object), {"own": model}, "own",
+                         args.workers) as runner:
+            for label, dims in ORACLE_SUBSETS.items():
+                results = runner.run(compose_adjustment(offsets[:n],
+                                                        partial_undo(offsets[:n], dims)), "always")
+                print(f"| {label} | {100 * np.mean([r.held for r in results]):.0f} % |")
+    if args.ceiling:
+        _probe_ceiling(args, config, model, data, failed, phi)
+    return 0
+
+
+def _probe_start(config: RegraspConfig, name: str, data: GraspDataset, n: int) -> None:
+    """Print the share of the first ``n`` grasps whose start pose has a finger in the object."""
+    world = RegraspWorld(config.episode_for(name))
+    try:
+        depth = np.array([world.start_penetration(o) for o in tqdm(data.offset[:n],
+                                                                   desc="start poses")])
+    finally:
+        world.close()
+    inside = depth > 1e-3
+    held = data.success[:len(depth)]
+    print(f"{name}: a finger > 1 mm inside the object at the start pose in "
+          f"{100 * inside.mean():.1f} % of {len(depth)} grasps"
+          + (f" (median depth {1e3 * np.median(depth[inside]):.1f} mm; those held "
+             f"{100 * held[inside].mean():.1f} %, the others {100 * held[~inside].mean():.1f} %)"
+             if inside.any() and (~inside).any() else ""))
+
+
+def _probe_policies(paths: list[Path], config: RegraspConfig, data: GraspDataset) -> None:
+    """Print how well each trained mean map reads the exact undo of the failed grasps (R²).
+
+    Each file is read through its own grasp model; the least-squares map of those features
+    (error known, fitted and scored on the same grasps) is the best any linear map of them
+    scores, so a map's gap to it is what its search left on the table.
+    """
+    failed = ~data.success
+    offsets = data.offset[failed]
+    k = config.reps.components
+    print(f"R² of the mean maps' adjustments against the exact undo of the {len(offsets)} failed "
+          "grasps (each map on its own grasp model's features)")
+    print("| map | x | y | z | roll | pitch | yaw | exploration std x / y / z (mm) |\n"
+          "|---|---|---|---|---|---|---|---|")
+    for path in paths:
+        if not path.is_file():
+            raise SystemExit(f"--policies: no file {path}")
+        trained = load_trained(path, config)
+        phi = trained.model.encode(data.tactile[failed])[1]
+        cov = getattr(trained.policy, "cov", None)
+        std = (" / ".join(f"{1e3 * v:.1f}" for v in np.sqrt(np.diag(cov)[:3]))
+               if cov is not None and cov.shape == (6, 6) else "–")
+        rows = {str(path): (trained.correction(phi), std),
+                f"least squares on its {k} inputs (error known)": (
+                    phi[:, :k] @ least_squares_policy(phi[:, :k], offsets).T, "–")}
+        for label, (pred, spread) in rows.items():
+            print(f"| {label} | " + " | ".join(f"{v:.2f}" for v in r2_score(pred, offsets))
+                  + f" | {spread} |")
+
+
+def _probe_ceiling(args: argparse.Namespace, config: RegraspConfig, model: GraspModel,
+                   data: GraspDataset, failed: np.ndarray, phi: np.ndarray) -> None:
+    """Regrasp the ``failed`` grasps with :func:`nonlinear_readout` of their error, per inputs."""
+    offsets, n = data.offset[failed], min(args.ceiling, int(failed.sum()))
+    rows = {f"tactile, {phi.shape[1]} PCA features": phi}
+    if args.with_modalities:
+        levels = config.features.temporal_levels
+        rows[" + ".join(["tactile"] + args.with_modalities)] = np.hstack(
+            [phi] + [pooled(getattr(data, m)[failed], levels) for m in args.with_modalities])
+    print(f"{args.object}: the hand-frame error of its {len(offsets)} failed grasps read out of "
+          f"fold by boosted trees (R²), and the first {n} regrasped with it, always shaken")
+    print("| inputs | x | y | z | roll | pitch | yaw | held after 1 regrasp |\n"
+          "|---|---|---|---|---|---|---|---|")
+    with GraspRunner(config.episode_for(args.object), {"own": model}, "own",
+                     args.workers) as runner:
+        for label, inputs in rows.items():
+            pred = nonlinear_readout(inputs, offsets, seed=config.seed)
+            results = runner.run(compose_adjustment(offsets[:n], pred[:n]), "always")
+            print(f"| {label} | " + " | ".join(f"{v:.2f}" for v in r2_score(pred, offsets))
+                  + f" | {100 * np.mean([r.held for r in results]):.0f} % |", flush=True)
