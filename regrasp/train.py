@@ -190,6 +190,18 @@ def load_trained(path: Path, config: RegraspConfig) -> TrainedObject:
                          policy, list(state["curve"]), float(state["seconds"]))
 
 
+def trained_mismatch(path: Path, config: RegraspConfig) -> str | None:
+    """What ``config`` would train otherwise than the file ``path`` (:func:`save_trained`'s).
+
+    The seed and every ``reps`` value of the file's object are compared; None if they agree.
+    """
+    state: dict[str, Any] = torch.load(path, weights_only=True)
+    wanted = {**to_dict(config.reps_for(state["name"])), "seed": config.seed}
+    found = {**state["reps"], "seed": state.get("seed")}  # files before round 22: no seed
+    diff = {k: (found.get(k), v) for k, v in wanted.items() if found.get(k) != v}
+    return ", ".join(f"{k} {a!r} (the config's: {b!r})" for k, (a, b) in diff.items()) or None
+
+
 def load_curve(path: Path) -> tuple[list[float], int]:
     """A trained object's learning curve and its regrasps per update (no model is built)."""
     state: dict[str, Any] = torch.load(path, weights_only=True)

@@ -160,7 +160,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                     help="folder: OUT/seed-N/OBJECT.pt (with its curve) and OUT/seed-N/eval "
                          "per seed; a rerun resumes: a trained seed is kept, a killed "
                          "training goes on from its REPS checkpoint, and evaluated seeds are "
-                         "read back (use another OUT after changing the config)")
+                         "read back; a seed trained with other reps values is refused")
     replicate_arguments(rt)
     co = sub.add_parser("compare", help="two evaluations of the same grasps, grasp by grasp "
                         "(McNemar's exact test per Table 1 column)")

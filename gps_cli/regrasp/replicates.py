@@ -31,6 +31,7 @@ from regrasp.evaluate import (
     verdict_errors,
 )
 from regrasp.replicates import paired_plot, replicate_plot, replicate_summary, replicate_table
+from regrasp.train import trained_mismatch
 
 
 def replicate(args: argparse.Namespace, config: RegraspConfig) -> int:
@@ -67,13 +68,18 @@ def replicate_teacher(args: argparse.Namespace, config: RegraspConfig) -> int:
                          f"collect --object {args.object} --out {data})")
     evals = []
     for seed in args.seeds:
-        folder = args.out / f"seed-{seed}"
-        if (folder / f"{args.object}.pt").is_file():
-            print(f"seed {seed}: kept {folder / (args.object + '.pt')}")
+        folder, run = args.out / f"seed-{seed}", train_config(config, args.object,
+                                                               args.updates, seed)
+        path = folder / f"{args.object}.pt"
+        if path.is_file():
+            mismatch = trained_mismatch(path, run)
+            if mismatch:
+                raise SystemExit(f"{path} was trained with {mismatch}: give this config "
+                                 "another --out")
+            print(f"seed {seed}: kept {path}")
         else:
             print(f"seed {seed}: training", flush=True)
-            train_teacher(args.object, train_config(config, args.object, args.updates, seed),
-                          data, 0, args.workers, folder)
+            train_teacher(args.object, run, data, 0, args.workers, folder)
         evaluate_into(config, [args.object], folder, None, folder / "eval", args.grasps,
                       args.workers, args.eval_seed, act=args.act, need_individual=True)
         evals.append(folder / "eval")
