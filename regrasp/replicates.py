@@ -122,11 +122,11 @@ def replicate_table(rows: list[ReplicateRow]) -> str:
                                                 for lab in labels)
              + (f" | {labels[1]} − {labels[0]} | Welch p |" if two else " |"),
              "|---|---|" + "---|" * (len(labels) + 2 * two)]
-    for r in rows:
-        cells = [f"{100 * c.mean:.1f} ± {100 * c.sd:.1f} [{100 * c.low:.1f}–{100 * c.high:.1f}] "
-                 f"({c.n})" for c in r.sets.values()]
+    for r in rows:  # one replicate has no sd, and a set without one no test: "–"
+        cells = [f"{100 * c.mean:.1f} ± {f'{100 * c.sd:.1f}' if c.n > 1 else '–'} "
+                 f"[{100 * c.low:.1f}–{100 * c.high:.1f}] ({c.n})" for c in r.sets.values()]
         if two:
-            cells += [f"{100 * r.difference:+.1f}", f"{r.p:.3g}"]
+            cells += [f"{100 * r.difference:+.1f}", f"{r.p:.3g}" if np.isfinite(r.p) else "–"]
         lines.append(f"| {r.object} | {r.column} | " + " | ".join(cells) + " |")
     return "\n".join(lines)
 

@@ -63,6 +63,9 @@ def test_one_set_alone_and_bad_sets_are_refused_by_name(tmp_path, capsys):
     rows = replicate_summary({"A": a})
     assert {r.object for r in rows} == {"box", "novel"}
     assert np.isnan(rows[0].difference) and "Welch" not in replicate_table(rows)
+    one = replicate_table(replicate_summary({"A": a[:1], "B": a}))  # no sd of one, no test
+    assert ("| box | combined_1 | 60.0 ± – [60.0–60.0] (1) | 65.0 ± 7.1 [60.0–70.0] (2) | +5.0 "
+            "| – |") in one
     png = tmp_path / "spread.png"
     assert main(["regrasp", "spread", *map(str, a), "--labels", "distillations",
                  "--columns", "combined_1", "--plot", str(png)]) == 0
