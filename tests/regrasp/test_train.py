@@ -1,6 +1,7 @@
 """A trained object's file (policy, learning curve and batch size come back as saved), and an
 object's own REPS settings (`object_reps`), from the config to a real-sim training."""
 
+import argparse
 import dataclasses
 
 import numpy as np
@@ -10,6 +11,7 @@ from test_combined import _CFG
 from test_predictor import _synthetic
 
 from gps.utils.config import ConfigError, load_yaml
+from gps_cli.regrasp import add_arguments
 from gps_cli.regrasp.steps import train_config
 from regrasp.config import RegraspConfig, REPSRunConfig
 from regrasp.model import GraspModel
@@ -34,8 +36,11 @@ def test_trained_file_gives_back_its_policy_curve_and_regrasps_per_update(tmp_pa
 
 
 def test_train_seed_and_updates_change_only_what_they_name():
+    parser = argparse.ArgumentParser()
+    add_arguments(parser)
     config = RegraspConfig(seed=0, object_reps={"ball": {"updates": 3, "min_std": 0.3}})
-    run = train_config(config, "ball", 7, 4)
+    args = parser.parse_args(["train", "--object", "ball", "--seed", "4", "--updates", "7"])
+    run = train_config(config, args.object, args.updates, args.seed)
     assert run.seed == 4
     assert run.reps_for("ball") == dataclasses.replace(config.reps_for("ball"), updates=7)
     assert run.reps == config.reps and run.reps_for("box") == config.reps
