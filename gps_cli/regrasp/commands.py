@@ -12,6 +12,7 @@ from gps.utils.config import load_yaml
 from gps_cli.regrasp.probe import probe
 from gps_cli.regrasp.replicates import compare, replicate, replicate_teacher, spread
 from gps_cli.regrasp.steps import (
+    data_folder,
     distill_config,
     distilled,
     evaluate_into,
@@ -43,8 +44,8 @@ def run(args: argparse.Namespace) -> int:
     config = load_yaml(RegraspConfig, args.config)
     if args.action == "train":
         train_teacher(args.object, train_config(config, args.object, args.updates, args.seed),
-                      args.data or Path("runs/regrasp") / args.object, args.grasps,
-                      args.workers, args.out)
+                      data_folder(args.data, args.object), args.grasps, args.workers,
+                      args.out)
         return 0
     if args.action == "distill":
         config = distill_config(args, config, args.seed)
@@ -58,7 +59,7 @@ def run(args: argparse.Namespace) -> int:
         print(evaluate_into(config, args.objects, args.policies, combined_path, args.out,
                             args.grasps, args.workers, args.seed, act=args.act,
                             fresh=args.fresh, individual=not args.combined_only,
-                        need_individual=args.individual_only, judge=args.combined_judge))
+                            need_individual=args.individual_only, judge=args.combined_judge))
         return 0
     if args.action == "replicate":
         return replicate(args, config)
@@ -85,7 +86,7 @@ def run(args: argparse.Namespace) -> int:
     if args.action == "mdgps":
         return _mdgps(args, config)
     if args.action == "collect":
-        out = args.out or Path("runs/regrasp") / args.object
+        out = data_folder(args.out, args.object)
         collect(config.episode_for(args.object), args.grasps, out, seed=args.seed,
                 chunk_size=args.chunk_size, workers=args.workers)
         data = load_dataset(out)

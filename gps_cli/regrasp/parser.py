@@ -13,7 +13,8 @@ from regrasp.replicates import RATE_COLUMNS
 DEFAULT_CONFIG = Path(__file__).resolve().parents[2] / "configs" / "regrasp.yaml"
 
 
-POLICIES = Path("runs/regrasp/policies")
+DATA_ROOT = Path("runs/regrasp")
+POLICIES = DATA_ROOT / "policies"
 
 
 JUDGES = ("general", "own")
@@ -68,7 +69,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     se = sub.add_parser("search", help="per failed transfer grasp, a local search around its "
                         "prior correction, paid by the REPS reward (distill --targets search)")
     se.add_argument("--policies", type=Path, default=POLICIES)
-    se.add_argument("--data-root", type=Path, default=Path("runs/regrasp"))
+    se.add_argument("--data-root", type=Path, default=DATA_ROOT)
     se.add_argument("--objects", nargs="+", default=None,
                     help="training objects to search (default: config distill.training_objects)")
     se.add_argument("--prior", type=Path, default=None,
@@ -81,7 +82,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     md = sub.add_parser("mdgps", help="MDGPS: search around the teachers, distil, search around "
                         "the student, distil, ... (mdgps.iterations times)")
     md.add_argument("--policies", type=Path, default=POLICIES, help="the teachers' folder")
-    md.add_argument("--data-root", type=Path, default=Path("runs/regrasp"))
+    md.add_argument("--data-root", type=Path, default=DATA_ROOT)
     md.add_argument("--iterations", type=int, default=None,
                     help="search-and-distil iterations (default: config mdgps.iterations); a "
                          "rerun with more extends the run in --out")
@@ -232,7 +233,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def distill_arguments(p: argparse.ArgumentParser) -> None:
     """The options of what a distillation fits (``distill`` and ``replicate`` share them)."""
     p.add_argument("--policies", type=Path, default=POLICIES)
-    p.add_argument("--data-root", type=Path, default=Path("runs/regrasp"))
+    p.add_argument("--data-root", type=Path, default=DATA_ROOT)
     p.add_argument("--targets", choices=TARGETS, default=None,
                    help="what the network is fitted to (default: config distill.targets); "
                         "undo: the exact undo of each grasp's error, a privileged teacher; "

@@ -9,6 +9,7 @@ import numpy as np
 from tqdm import tqdm
 
 from envs.regrasp_world import RegraspWorld, compose_adjustment
+from gps_cli.regrasp.steps import data_folder
 from regrasp.config import RegraspConfig
 from regrasp.data import GraspDataset, load_dataset
 from regrasp.model import GraspModel
@@ -27,7 +28,7 @@ from regrasp.train import fitted_model, load_trained
 
 def probe(args: argparse.Namespace, config: RegraspConfig) -> int:
     """``gps regrasp probe --object NAME``: the R² table and the runs its options ask for."""
-    data_dir = args.data or Path("runs/regrasp") / args.object
+    data_dir = data_folder(args.data, args.object)
     data = load_dataset(data_dir)
     if args.start:
         _probe_start(config, args.object, data, args.start)

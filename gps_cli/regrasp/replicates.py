@@ -12,6 +12,7 @@ import numpy as np
 
 from gps.utils.io import atomic_write_text
 from gps_cli.regrasp.steps import (
+    data_folder,
     distill_config,
     distilled,
     evaluate_into,
@@ -62,7 +63,7 @@ def replicate_teacher(args: argparse.Namespace, config: RegraspConfig) -> int:
     and each evaluates the same grasps as that command).
     """
     labels = _replicate_labels(args)
-    data = args.data or Path("runs/regrasp") / args.object
+    data = data_folder(args.data, args.object)
     if not any(data.glob("chunk-*.npz")):  # one data set for every draw, not one per seed
         raise SystemExit(f"--data: no data set in {data}; collect it first (gps regrasp "
                          f"collect --object {args.object} --out {data})")

@@ -10,6 +10,7 @@ import dataclasses
 from pathlib import Path
 
 from gps.utils.io import atomic_write_text
+from gps_cli.regrasp.parser import DATA_ROOT
 from regrasp.combined import CombinedPolicy, distill, load_combined
 from regrasp.config import RegraspConfig
 from regrasp.evaluate import (
@@ -23,6 +24,11 @@ from regrasp.evaluate import (
     write_row,
 )
 from regrasp.train import load_trained, plot_curve, save_trained, train_object
+
+
+def data_folder(given: Path | None, name: str) -> Path:
+    """An object's data set folder: the one given, else ``runs/regrasp/NAME``."""
+    return given or DATA_ROOT / name
 
 
 def train_teacher(name: str, config: RegraspConfig, data: Path, grasps: int, workers: int,
