@@ -24,7 +24,7 @@ from gps.utils.io import atomic_torch_save
 from regrasp.config import DistillConfig, RegraspConfig
 from regrasp.data import GraspDataset, load_dataset
 from regrasp.distill import TanhNet, fit_adam, fit_lm, fit_standardized, split_transfer_set
-from regrasp.model import GraspModel
+from regrasp.model import GraspModel, modality_frames
 from regrasp.probe import partial_undo, undo_adjustment
 from regrasp.runner import GENERAL
 from regrasp.search import load_search, merge_searches, search_targets
@@ -65,9 +65,14 @@ class CombinedPolicy:
         """Corrections (N, 6) for each model's PCA features (N, C), keyed as :meth:`models`."""
         return self.net(network_inputs(phi, list(self.teachers), self.teacher_components))
 
-    def correct(self, tactile: np.ndarray) -> np.ndarray:
-        """Corrections (N, 6) for sensing windows' tactile images (N, T, 7, 8)."""
-        return self.correction({m: model.encode(tactile)[1]
+    def correct(self, tactile: np.ndarray, others: dict[str, np.ndarray] | None = None
+                ) -> np.ndarray:
+        """Corrections (N, 6) for sensing windows' tactile images (N, T, 7, 8).
+
+        ``others``: the windows' other modalities (:func:`~regrasp.model.modality_frames`),
+        needed when a teacher model the network reads has them among its features.
+        """
+        return self.correction({m: model.encode(tactile, others=others)[1]
                                 for m, model in self.models().items()})
 
 
@@ -103,10 +108,10 @@ def transfer_set(trained: dict[str, TrainedObject], datasets: dict[str, GraspDat
     X, Y = [], []
     for name, data in datasets.items():
         failed = ~data.success
-        tactile = data.tactile[failed]
+        tactile, others = data.tactile[failed], modality_frames(data, failed)
         phi = {GENERAL: general.encode(tactile)[1]}
         for t in teachers:
-            phi[teacher_key(t)] = trained[t].model.encode(tactile)[1]
+            phi[teacher_key(t)] = trained[t].model.encode(tactile, others=others)[1]
         X.append(network_inputs(phi, teachers, teacher_components))
         if targets == "undo":
             Y.append(partial_undo(data.offset[failed], undo_dims))
@@ -115,7 +120,8 @@ def transfer_set(trained: dict[str, TrainedObject], datasets: dict[str, GraspDat
             assert searched is not None, "targets='search' needs the searched targets"
             Y.append(searched[name])
             continue
-        own = phi[teacher_key(name)] if teachers else trained[name].model.encode(tactile)[1]
+        own = (phi[teacher_key(name)] if teachers
+               else trained[name].model.encode(tactile, others=others)[1])
         taught = trained[name].correction(own)
         if targets == "mixed":
             kept = list(undo_dims)
@@ -162,7 +168,9 @@ def distill(trained: dict[str, TrainedObject], data_root: Path, config: RegraspC
             result = merge_searches([load_search(Path(data_root) / f / name, data.offset[failed])
                                      for f in cfg.search_data])
             searched[name] = search_targets(result, config.search.std,
-                                            centre.correct(data.tactile[failed]) if centre
+                                            centre.correct(data.tactile[failed],
+                                                           modality_frames(data, failed))
+                                            if centre
                                             else None)
     X, Y = transfer_set(trained, datasets, general, k, cfg.targets, cfg.undo_dims, searched)
     # the undo's components left out are zero by definition: the net is not fitted to them

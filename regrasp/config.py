@@ -11,14 +11,19 @@ from gps.reps import BASELINES
 from gps.utils.config import ConfigError, from_dict, to_dict
 from regrasp.sthmp import STHMPConfig
 
-__all__ = ["ADJUSTMENT_AXES", "EXPLORATIONS", "TARGETS", "DistillConfig", "MDGPSConfig",
-           "ObjectSettings", "REPSRunConfig", "RegraspConfig", "SearchConfig"]
+__all__ = ["ADJUSTMENT_AXES", "EXPLORATIONS", "OTHER_MODALITIES", "TARGETS", "DistillConfig",
+           "MDGPSConfig", "ObjectSettings", "REPSRunConfig", "RegraspConfig", "SearchConfig"]
 
 EXPLORATIONS = ("parameter", "action")
 """How a regrasp policy explores: in its weights (the seed's) or in its adjustment."""
 
 ADJUSTMENT_AXES = ("x", "y", "z", "roll", "pitch", "yaw")
 """The components of a 6-D grasp adjustment, in order (hand frame)."""
+
+OTHER_MODALITIES = ("fingers", "wrench")
+"""The non-tactile modalities a policy may read (:attr:`REPSRunConfig.modalities`): finger
+joint positions and wrist force-torque. Hand orientation is left out: it reads the box's
+yaw only because the box always stands at one yaw (``docs/regrasp-rounds.md``, round 9)."""
 
 TARGETS = ("teachers", "undo", "mixed", "search")
 """What the combined policy's network is fitted to (:attr:`DistillConfig.targets`)."""
@@ -85,7 +90,29 @@ class REPSRunConfig:
     adjustments recover (small errors) stop outweighing those that only a good adjustment
     recovers. ``none``: the seed's weights, ``exp(R/η)``."""
 
+    modalities: tuple[str, ...] = ()
+    """Other modalities the policy reads after its ``components`` tactile inputs, of
+    :data:`OTHER_MODALITIES`: a whitened PCA of their temporally pooled frames
+    (:class:`~regrasp.model.ModalityPCA`), ``modality_components`` inputs more. Still a
+    linear map, on wider inputs; the wrist reads roll, pitch and the ball's height
+    (``docs/regrasp-rounds.md``, round 24). ``()``: the seed's tactile inputs."""
+    modality_components: int = 5
+    """PCA components of ``modalities`` (unused without them)."""
+
+    @property
+    def inputs(self) -> int:
+        """The policy's input count: ``components`` (+ ``modality_components``)."""
+        return self.components + (self.modality_components if self.modalities else 0)
+
     def __post_init__(self) -> None:
+        bad = [m for m in self.modalities if m not in OTHER_MODALITIES]
+        if bad:
+            raise ValueError(f"reps.modalities: {bad} not among {list(OTHER_MODALITIES)}")
+        if len(set(self.modalities)) != len(self.modalities):
+            raise ValueError(f"reps.modalities names one twice: {list(self.modalities)}")
+        if self.modalities and self.modality_components < 1:
+            raise ValueError(f"reps.modality_components must be >= 1, got "
+                             f"{self.modality_components}")
         if self.baseline not in BASELINES:
             raise ValueError(f"reps.baseline must be one of {BASELINES}, got {self.baseline!r}")
         if self.reuse < 1:

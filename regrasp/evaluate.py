@@ -185,7 +185,8 @@ def evaluate_object(name: str, config: RegraspConfig, trained: TrainedObject | N
             if ids:
                 own = np.array([chains[i][1].phi["own"] for i in ids])
                 moved = compose_adjustment(np.array([chains[i][0] for i in ids]),
-                                           individual_adjustments(trained.policy, own, act, rng))
+                                           individual_adjustments(trained.policy,
+                                                                  trained.inputs(own), act, rng))
                 results = runner.run(moved, "always", progress=f"{name}: regrasp {r}")
                 for i, o, res in zip(ids, moved, results, strict=True):
                     current[i] = res.held

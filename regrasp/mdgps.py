@@ -36,6 +36,7 @@ from gps.utils.plotting import pyplot, save_figure
 from regrasp.combined import CombinedPolicy, distill, load_combined, save_combined
 from regrasp.config import MDGPSConfig, RegraspConfig
 from regrasp.data import load_dataset
+from regrasp.model import modality_frames
 from regrasp.search import SearchResult, search_object
 from regrasp.train import fitted_model, load_trained
 
@@ -102,14 +103,15 @@ def search_objects(config: RegraspConfig, names: list[str], policies: Path, data
         failed = ~data.success
         tactile = data.tactile[failed]
         if prior is not None:
-            start = prior.correct(tactile)
+            start = prior.correct(tactile, modality_frames(data, failed))
         else:
             path = policies / f"{name}.pt"
             if not path.is_file():
                 raise FileNotFoundError(f"no teacher {path}: train it first (`gps regrasp "
                                         f"train --object {name} --out {policies}`)")
             teacher = load_trained(path, config)
-            start = teacher.correction(teacher.model.encode(tactile)[1])
+            start = teacher.correction(teacher.model.encode(
+                tactile, others=modality_frames(data, failed))[1])
         result = search_object(name, data.offset[failed], start, general, config,
                                folder / name, prior_label, workers)
         rows.append(_row(iteration, name, result))

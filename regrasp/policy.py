@@ -298,9 +298,9 @@ def policy_from_state_dict(state: dict[str, Any]) -> RegraspPolicy:
 def initial_policy(config: REPSRunConfig, rng: np.random.Generator) -> RegraspPolicy:
     """The policy a search starts from: ``config.modes`` modes (one: linear, W = 0)."""
     if config.modes > 1:
-        return MixtureRegraspPolicy.initial(config.modes, config.components, config.init_std,
+        return MixtureRegraspPolicy.initial(config.modes, config.inputs, config.init_std,
                                             config.bias, rng)
-    return LinearRegraspPolicy.initial(config.components, config.init_std, config.exploration,
+    return LinearRegraspPolicy.initial(config.inputs, config.init_std, config.exploration,
                                        config.bias)
 
 
@@ -367,7 +367,7 @@ def learn_policy(grasp: Callable[[np.ndarray, bool], list[GraspOutcome]],
         ValueError: ``start`` was searched with another exploration, bias or mode count, or
             holds fewer batches than ``reps.reuse`` needs.
     """
-    single = LinearRegraspPolicy.initial(config.components, config.init_std,
+    single = LinearRegraspPolicy.initial(config.inputs, config.init_std,
                                          config.exploration, config.bias)
     ridge = config.min_std**2 * np.diag(single.cov)
     keep = config.reuse - 1
@@ -381,7 +381,7 @@ def learn_policy(grasp: Callable[[np.ndarray, bool], list[GraspOutcome]],
         batch = _regrasp_batch(policy, grasp, random_grasps, config, rng)
         curve.append(float(batch.rewards.mean()))
         fit = Batch(*(np.concatenate(parts) for parts in zip(*batches, batch, strict=True)))
-        baseline = value_features(fit.phis[:, :config.components], config.baseline)
+        baseline = value_features(fit.phis[:, :config.inputs], config.baseline)
         policy = policy.updated(fit.samples, fit.phis, fit.rewards, config.epsilon, ridge,
                                 baseline)
         batches = (*batches, batch)[-keep:] if keep else ()

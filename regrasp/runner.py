@@ -17,7 +17,7 @@ import numpy as np
 from tqdm import tqdm
 
 from envs.regrasp_world import EpisodeConfig, GraspRecord, RegraspWorld
-from regrasp.model import GraspModel
+from regrasp.model import GraspModel, modality_frames
 
 __all__ = ["GENERAL", "GraspResult", "GraspRunner", "ShakeMode"]
 
@@ -31,7 +31,7 @@ class GraspResult(NamedTuple):
     """One grasp as the models see it."""
 
     phi: dict[str, np.ndarray]
-    """Per model, its whitened PCA features (C,)."""
+    """Per model, its features (C [+ k],): whitened PCA, then its other modalities'."""
     stable: dict[str, bool]
     """Per model, its stability verdict."""
     held: bool
@@ -63,7 +63,7 @@ def _grasp(job: tuple[np.ndarray, ShakeMode]) -> GraspResult:
     def decide(window: GraspRecord) -> bool:
         for names in groups:
             model = models[names[0]]
-            X, phi = model.encode(window.tactile[None])
+            X, phi = model.encode(window.tactile[None], others=modality_frames(window, None))
             seen.update(dict.fromkeys(names, (phi[0], bool(model.predict(X)[0]))))
         stable = seen[str(_STATE["decider"])][1]
         shake[0] = window.lifted and (mode == "always" or (mode == "if_stable" and stable))

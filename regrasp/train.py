@@ -22,7 +22,7 @@ import torch
 from gps.utils.config import to_dict
 from gps.utils.io import atomic_torch_save
 from gps.utils.plotting import pyplot, save_figure
-from regrasp.config import RegraspConfig
+from regrasp.config import RegraspConfig, REPSRunConfig
 from regrasp.data import collect, load_dataset, stacked
 from regrasp.model import GraspModel
 from regrasp.policy import (
@@ -49,9 +49,18 @@ class TrainedObject:
     curve: list[float]
     seconds: float
 
+    def inputs(self, phi: np.ndarray) -> np.ndarray:
+        """The policy's inputs (N, n [+ k]) from its grasp model's features (N, ≥ n [+ k]).
+
+        The first n tactile ones, then the k of ``reps.modalities``
+        (:meth:`~regrasp.model.GraspModel.policy_inputs`).
+        """
+        k = self.model.modality_components
+        return self.model.policy_inputs(phi, self.policy.components - k)
+
     def correction(self, phi: np.ndarray) -> np.ndarray:
-        """The mean policy's adjustments (N, 6) for PCA features (N, ≥ 5)."""
-        return self.policy.act(phi)
+        """The mean policy's adjustments (N, 6) for its grasp model's features (N, ≥ 5)."""
+        return self.policy.act(self.inputs(phi))
 
 
 def train_object(name: str, config: RegraspConfig, data_dir: Path, grasps: int = 300,
@@ -75,8 +84,8 @@ def train_object(name: str, config: RegraspConfig, data_dir: Path, grasps: int =
     episode = config.episode_for(name)
     if not any(Path(data_dir).glob("chunk-*.npz")):
         collect(episode, grasps, data_dir, seed=config.seed, workers=workers)
-    model = fitted_model([data_dir], config, data_dir)
     reps = config.reps_for(name)
+    model = fitted_model([data_dir], config, data_dir, reps.modalities, reps.modality_components)
     k = reps.components
     grasp_rng = np.random.default_rng([config.seed, 1])
     policy_rng = np.random.default_rng([config.seed, 2])
@@ -92,7 +101,8 @@ def train_object(name: str, config: RegraspConfig, data_dir: Path, grasps: int =
     with GraspRunner(episode, {name: model}, name, workers) as runner:
         def grasp(offsets: np.ndarray, regrasp: bool) -> list[GraspOutcome]:
             results = runner.run(offsets, "if_stable" if regrasp else "never")
-            return [GraspOutcome(r.phi[name][:k], r.stable[name], r.held) for r in results]
+            return [GraspOutcome(model.policy_inputs(r.phi[name], k), r.stable[name], r.held)
+                    for r in results]
 
         def progress(update: int, reward: float) -> None:
             if log:
@@ -143,13 +153,15 @@ def load_checkpoint(path: Path, model: GraspModel, grasp_rng: np.random.Generato
     return SearchState(policy_from_state_dict(saved), list(saved["curve"]), batches)
 
 
-def fitted_model(data_dirs: Sequence[Path], config: RegraspConfig,
-                 cache_dir: Path) -> GraspModel:
+def fitted_model(data_dirs: Sequence[Path], config: RegraspConfig, cache_dir: Path,
+                 modalities: tuple[str, ...] = (), modality_components: int = 5
+                 ) -> GraspModel:
     """The grasp model of one or several data sets (concatenated), fitted once and cached.
 
     The cache file ``cache_dir/model-<key>.pt`` is keyed by the data sets' folder names and
-    contents (a digest of every array), the feature config, the PCA settings and the seed, so
-    a grown or recollected data set refits.
+    contents (a digest of every array), the feature config, the PCA settings, the other
+    ``modalities`` the policy reads (:class:`~regrasp.model.ModalityPCA`) and the seed, so a
+    grown or recollected data set refits.
     """
     parts = [load_dataset(d) for d in data_dirs]
     data = stacked(parts)
@@ -161,13 +173,16 @@ def fitted_model(data_dirs: Sequence[Path], config: RegraspConfig,
                                    config.antisymmetric_share, config.seed]
                                   # only when set: models cached before it keep their keys
                                   + ([config.odd_window] if config.odd_window < 1 else [])
+                                  + ([list(modalities), modality_components]
+                                     if modalities else [])
                                   ).encode())
     path = Path(cache_dir) / f"model-{key.hexdigest()[:12]}.pt"
     if path.is_file():
         return GraspModel.from_state_dict(torch.load(path, weights_only=True), config.features)
     model = GraspModel.fit(data, config.features, config.distill.components, seed=config.seed,
                            antisymmetric_share=config.antisymmetric_share,
-                           odd_window=config.odd_window)
+                           odd_window=config.odd_window, modalities=tuple(modalities),
+                           modality_components=modality_components)
     atomic_torch_save(path, model.state_dict())
     return model
 
@@ -197,7 +212,8 @@ def trained_mismatch(path: Path, config: RegraspConfig) -> str | None:
     """
     state: dict[str, Any] = torch.load(path, weights_only=True)
     wanted = {**to_dict(config.reps_for(state["name"])), "seed": config.seed}
-    found = {**state["reps"], "seed": state.get("seed")}  # files before round 22: no seed
+    # a key the file lacks was trained at its default; files before round 22: no seed
+    found = {**to_dict(REPSRunConfig()), **state["reps"], "seed": state.get("seed")}
     diff = {k: (found.get(k), v) for k, v in wanted.items() if found.get(k) != v}
     return ", ".join(f"{k} {a!r} (the config's: {b!r})" for k, (a, b) in diff.items()) or None
 

@@ -12,7 +12,7 @@ from envs.regrasp_world import RegraspWorld, compose_adjustment
 from gps_cli.regrasp.steps import data_folder
 from regrasp.config import RegraspConfig
 from regrasp.data import GraspDataset, load_dataset
-from regrasp.model import GraspModel
+from regrasp.model import GraspModel, modality_frames
 from regrasp.predictor import pooled
 from regrasp.probe import (
     ORACLE_SUBSETS,
@@ -98,7 +98,6 @@ def _probe_policies(paths: list[Path], config: RegraspConfig, data: GraspDataset
     """
     failed = ~data.success
     offsets = data.offset[failed]
-    k = config.reps.components
     print(f"R² of the mean maps' adjustments against the exact undo of the {len(offsets)} failed "
           "grasps (each map on its own grasp model's features)")
     print("| map | x | y | z | roll | pitch | yaw | exploration std x / y / z (mm) |\n"
@@ -107,13 +106,15 @@ def _probe_policies(paths: list[Path], config: RegraspConfig, data: GraspDataset
         if not path.is_file():
             raise SystemExit(f"--policies: no file {path}")
         trained = load_trained(path, config)
-        phi = trained.model.encode(data.tactile[failed])[1]
+        phi = trained.model.encode(data.tactile[failed],
+                                   others=modality_frames(data, failed))[1]
         cov = getattr(trained.policy, "cov", None)
         std = (" / ".join(f"{1e3 * v:.1f}" for v in np.sqrt(np.diag(cov)[:3]))
                if cov is not None and cov.shape == (6, 6) else "–")
+        u = trained.inputs(phi)
         rows = {str(path): (trained.correction(phi), std),
-                f"least squares on its {k} inputs (error known)": (
-                    phi[:, :k] @ least_squares_policy(phi[:, :k], offsets).T, "–")}
+                f"least squares on its {u.shape[1]} inputs (error known)": (
+                    u @ least_squares_policy(u, offsets).T, "–")}
         for label, (pred, spread) in rows.items():
             print(f"| {label} | " + " | ".join(f"{v:.2f}" for v in r2_score(pred, offsets))
                   + f" | {spread} |")

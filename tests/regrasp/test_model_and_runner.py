@@ -171,3 +171,40 @@ def test_a_reps_checkpoint_resumes_only_on_its_own_grasp_model(tmp_path):
         np.testing.assert_array_equal(saved, kept)
     with pytest.raises(ValueError, match="another grasp model"):
         load_checkpoint(path, refit, g2, p2)
+
+
+def test_modality_inputs_are_a_whitened_pca_of_the_pooled_wrench_and_must_be_given():
+    from sklearn.decomposition import PCA
+
+    from regrasp.model import modality_frames
+    from regrasp.predictor import pooled
+
+    data = _synthetic(n=60)
+    model = GraspModel.fit(data, _CFG, components=6, seed=0, modalities=("wrench",),
+                           modality_components=3)
+    _, phi = model.encode(data.tactile, others=modality_frames(data))
+    assert phi.shape == (60, 9) and model.modality_components == 3
+    # the same PCA computed by sklearn on the z-scored pooled frames, whitened: equal up to
+    # each axis's sign, within the ±3 clip
+    F = pooled(data.wrench.astype(np.float64), _CFG.temporal_levels)
+    Z = PCA(3, whiten=True).fit_transform((F - F.mean(0)) / F.std(0))
+    ours = phi[:, 6:]
+    inside = np.all(np.abs(Z) < 2.9, axis=1)
+    np.testing.assert_allclose(np.abs(ours[inside]), np.abs(Z[inside]), atol=1e-6)
+    assert np.all(np.abs(ours) <= 3.0)
+    # the tactile features are those of a model without modalities
+    plain = GraspModel.fit(data, _CFG, components=6, seed=0)
+    np.testing.assert_allclose(phi[:, :6], plain.encode(data.tactile)[1], atol=1e-10)
+    assert plain.fingerprint() != model.fingerprint()
+    # a linear policy reads its first n tactile features, then the others
+    np.testing.assert_array_equal(model.policy_inputs(phi, 2), phi[:, [0, 1, 6, 7, 8]])
+    np.testing.assert_array_equal(plain.policy_inputs(phi[:, :6], 2), phi[:, :2])
+    with pytest.raises(ValueError, match=r"read \['wrench'\].*missing \['wrench'\]"):
+        model.encode(data.tactile)
+    buf = io.BytesIO()
+    torch.save(model.state_dict(), buf)
+    buf.seek(0)
+    again = GraspModel.from_state_dict(torch.load(buf, weights_only=True), _CFG)
+    np.testing.assert_array_equal(again.encode(data.tactile, others=modality_frames(data))[1],
+                                  phi)
+    assert again.fingerprint() == model.fingerprint()
