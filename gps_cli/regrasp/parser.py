@@ -210,7 +210,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                    help="feature counts of the R² table (none: no table)")
     q.add_argument("--simulate", type=int, default=0, metavar="N",
                    help="regrasp N failed grasps with the least-squares policy (reps.components "
-                        "inputs), always shaken")
+                        "inputs, and reps.modalities' with them), always shaken")
     q.add_argument("--oracle", type=int, default=0, metavar="N",
                    help="regrasp N failed grasps undoing their exact error, in parts (which "
                         "errors fail grasps), always shaken")

@@ -36,27 +36,31 @@ def probe(args: argparse.Namespace, config: RegraspConfig) -> int:
         _probe_policies(args.policies, config, data)
     if not (args.components or args.simulate or args.oracle or args.ceiling):
         return 0
-    model = fitted_model([data_dir], config, data_dir)
+    reps = config.reps_for(args.object)
+    model = fitted_model([data_dir], config, data_dir, reps.modalities, reps.modality_components)
     failed = ~data.success
-    phi = model.encode(data.tactile[failed])[1]
+    phi = model.encode(data.tactile[failed], others=modality_frames(data, failed))[1]
     offsets = data.offset[failed]
+    others = (f" and the {model.modality_components} of {' + '.join(reps.modalities)}"
+              if reps.modalities else "")
     if args.components:
         print(f"{args.object}: {int(failed.sum())} failed grasps of {len(failed)}; out-of-fold "
-              "R² of the hand-frame error from k PCA features")
+              f"R² of the hand-frame error from k PCA features{others}")
         print("| k | x | y | z | roll | pitch | yaw |\n|---|---|---|---|---|---|---|")
     for k in args.components:
-        r2 = error_r2(phi[:, :k], offsets, seed=config.seed)
+        r2 = error_r2(model.policy_inputs(phi, k), offsets, seed=config.seed)
         print(f"| {k} | " + " | ".join(f"{v:.2f}" for v in r2) + " |")
     if args.simulate:
-        k, n = config.reps.components, min(args.simulate, len(offsets))
-        W = least_squares_policy(phi[:, :k], offsets)
+        k, n = reps.components, min(args.simulate, len(offsets))
+        u = model.policy_inputs(phi, k)
+        W = least_squares_policy(u, offsets)
         with GraspRunner(config.episode_for(args.object), {"own": model}, "own",
                          args.workers) as runner:
-            results = runner.run(compose_adjustment(offsets[:n], phi[:n, :k] @ W.T), "always")
+            results = runner.run(compose_adjustment(offsets[:n], u[:n] @ W.T), "always")
         held = np.mean([r.held for r in results])
         stable = np.mean([r.stable["own"] for r in results])
-        print(f"least-squares linear policy ({k} features, fitted on all failed grasps) on the "
-              f"first {n}: held {100 * held:.1f} %, predicted stable {100 * stable:.1f} %")
+        print(f"least-squares linear policy ({k} features{others}, fitted on all failed grasps) "
+              f"on the first {n}: held {100 * held:.1f} %, predicted stable {100 * stable:.1f} %")
     if args.oracle:
         n = min(args.oracle, len(offsets))
         print(f"oracle regrasps of the first {n} failed grasps (exact undo of some components)")
@@ -68,7 +72,7 @@ def probe(args: argparse.Namespace, config: RegraspConfig) -> int:
                                                         partial_undo(offsets[:n], dims)), "always")
                 print(f"| {label} | {100 * np.mean([r.held for r in results]):.0f} % |")
     if args.ceiling:
-        _probe_ceiling(args, config, model, data, failed, phi)
+        _probe_ceiling(args, config, model, data, failed, phi[:, :model.tactile_components])
     return 0
 
 

@@ -100,3 +100,26 @@ def test_probe_policies_scores_each_mean_map_against_the_least_squares_one(tmp_p
     assert max(zero) <= 0.0
     with pytest.raises(SystemExit, match="--policies: no file"):
         main([*probe, str(tmp_path / "missing.pt")])
+
+
+def test_probe_reads_the_policy_inputs_reps_modalities_add(tmp_path, capsys):
+    """A height error only the wrist records: R² ≈ 0 from the touch, high once it is read."""
+    rng = np.random.default_rng(3)
+    data = _synthetic(n=80, seed=4)
+    offsets = rng.normal(0.0, [0.01, 0.01, 0.01, 0.005, 0.005, 1.0], (80, 6))
+    wrench = rng.normal(0.0, 0.05, data.wrench.shape).astype(np.float32)
+    wrench[..., 2] += 100.0 * offsets[:, 2, None].astype(np.float32)
+    data = data._replace(offset=offsets, wrench=wrench)
+    _write(tmp_path / "cylinder", data)
+    base = {"features": {"atoms": 20, "ksvd_iterations": 3, "training_patches": 2000}}
+
+    def z_r2(reps):
+        cfg = tmp_path / "cfg.yaml"
+        cfg.write_text(yaml.safe_dump({**base, "reps": reps}))
+        assert main(["regrasp", "--config", str(cfg), "probe", "--object", "cylinder",
+                     "--data", str(tmp_path / "cylinder"), "--components", "5"]) == 0
+        (line,) = [ln for ln in capsys.readouterr().out.splitlines() if ln.startswith("| 5 |")]
+        return float(line.split("|")[4])
+
+    assert z_r2({}) < 0.2
+    assert z_r2({"modalities": ["wrench"], "modality_components": 2}) > 0.8
