@@ -30,7 +30,8 @@ from regrasp.runner import GENERAL
 from regrasp.search import load_search, merge_searches, search_targets
 from regrasp.train import TrainedObject, fitted_model
 
-__all__ = ["GENERAL", "CombinedPolicy", "distill", "load_combined", "network_inputs",
+__all__ = ["GENERAL", "CombinedPolicy", "distill", "general_model", "load_combined",
+           "network_inputs",
            "save_combined", "teacher_key", "transfer_set"]
 
 
@@ -109,7 +110,7 @@ def transfer_set(trained: dict[str, TrainedObject], datasets: dict[str, GraspDat
     for name, data in datasets.items():
         failed = ~data.success
         tactile, others = data.tactile[failed], modality_frames(data, failed)
-        phi = {GENERAL: general.encode(tactile)[1]}
+        phi = {GENERAL: general.encode(tactile, others=others)[1]}
         for t in teachers:
             phi[teacher_key(t)] = trained[t].model.encode(tactile, others=others)[1]
         X.append(network_inputs(phi, teachers, teacher_components))
@@ -128,6 +129,17 @@ def transfer_set(trained: dict[str, TrainedObject], datasets: dict[str, GraspDat
             taught[:, kept] = undo_adjustment(data.offset[failed])[:, kept]
         Y.append(taught)
     return np.concatenate(X), np.concatenate(Y)
+
+
+def general_model(config: RegraspConfig, data_root: Path) -> GraspModel:
+    """The general grasp model: fitted on every training object's data set (cached there).
+
+    With ``distill.modalities`` its features end with those modalities' PCA, which the
+    network then reads after the 20 tactile ones.
+    """
+    cfg = config.distill
+    return fitted_model([data_root / n for n in cfg.training_objects], config, data_root,
+                        cfg.modalities, cfg.modality_components)
 
 
 def distill(trained: dict[str, TrainedObject], data_root: Path, config: RegraspConfig,
@@ -156,8 +168,7 @@ def distill(trained: dict[str, TrainedObject], data_root: Path, config: RegraspC
                          f"{missing}")
     datasets = {name: load_dataset(Path(data_root) / cfg.transfer_data.get(name, name))
                 for name in cfg.training_objects}
-    general = fitted_model([Path(data_root) / n for n in cfg.training_objects], config,
-                           Path(data_root))
+    general = general_model(config, Path(data_root))
     k = config.reps.components if cfg.teacher_inputs else 0
     searched = None
     if cfg.targets == "search":

@@ -105,14 +105,7 @@ class REPSRunConfig:
         return self.components + (self.modality_components if self.modalities else 0)
 
     def __post_init__(self) -> None:
-        bad = [m for m in self.modalities if m not in OTHER_MODALITIES]
-        if bad:
-            raise ValueError(f"reps.modalities: {bad} not among {list(OTHER_MODALITIES)}")
-        if len(set(self.modalities)) != len(self.modalities):
-            raise ValueError(f"reps.modalities names one twice: {list(self.modalities)}")
-        if self.modalities and self.modality_components < 1:
-            raise ValueError(f"reps.modality_components must be >= 1, got "
-                             f"{self.modality_components}")
+        _check_modalities("reps", self.modalities, self.modality_components)
         if self.baseline not in BASELINES:
             raise ValueError(f"reps.baseline must be one of {BASELINES}, got {self.baseline!r}")
         if self.reuse < 1:
@@ -126,6 +119,17 @@ class REPSRunConfig:
             raise ValueError(f"reps.modes={self.modes} needs reps.exploration='action' (a "
                              "mixture's modes are fitted by weighted regression), got "
                              f"{self.exploration!r}")
+
+
+def _check_modalities(section: str, modalities: tuple[str, ...], components: int) -> None:
+    """Refuse unknown or repeated ``modalities`` and a PCA of fewer than one component."""
+    bad = [m for m in modalities if m not in OTHER_MODALITIES]
+    if bad:
+        raise ValueError(f"{section}.modalities: {bad} not among {list(OTHER_MODALITIES)}")
+    if len(set(modalities)) != len(modalities):
+        raise ValueError(f"{section}.modalities names one twice: {list(modalities)}")
+    if modalities and components < 1:
+        raise ValueError(f"{section}.modality_components must be >= 1, got {components}")
 
 
 @dataclass(frozen=True)
@@ -164,6 +168,12 @@ class DistillConfig:
     """The network also reads each teacher's own ``reps.components`` policy inputs (its grasp
     model applies to any grasp): 20 + 3 × 5 inputs, 846 weights. False: the 20 general
     features alone, the seed's 546 weights."""
+    modalities: tuple[str, ...] = ()
+    """Other modalities the network reads after its 20 general features, as
+    :attr:`REPSRunConfig.modalities` does for a teacher: ``modality_components`` more inputs
+    of the general grasp model. ``()``: the seed's tactile inputs."""
+    modality_components: int = 5
+    """PCA components of ``modalities`` (unused without them)."""
     targets: str = "teachers"
     """What the network is fitted to. ``teachers``: each failed grasp's own object's linear
     policy's correction (seed 000 §3.3). ``undo``: the exact hand-frame undo of the grasp's
@@ -217,6 +227,7 @@ class DistillConfig:
         return tuple(ADJUSTMENT_AXES.index(a) for a in self.undo_components)
 
     def __post_init__(self) -> None:
+        _check_modalities("distill", self.modalities, self.modality_components)
         if self.targets not in TARGETS:
             raise ValueError(f"distill.targets must be one of {list(TARGETS)}, got "
                              f"{self.targets!r}")

@@ -33,12 +33,18 @@ import numpy as np
 from gps.utils.config import to_dict
 from gps.utils.io import atomic_write_text
 from gps.utils.plotting import pyplot, save_figure
-from regrasp.combined import CombinedPolicy, distill, load_combined, save_combined
+from regrasp.combined import (
+    CombinedPolicy,
+    distill,
+    general_model,
+    load_combined,
+    save_combined,
+)
 from regrasp.config import MDGPSConfig, RegraspConfig
 from regrasp.data import load_dataset
 from regrasp.model import modality_frames
 from regrasp.search import SearchResult, search_object
-from regrasp.train import fitted_model, load_trained
+from regrasp.train import load_trained
 
 __all__ = ["TEACHERS", "IterationRow", "mdgps", "search_objects", "search_table", "summary_plot"]
 
@@ -95,8 +101,7 @@ def search_objects(config: RegraspConfig, names: list[str], policies: Path, data
     Raises:
         FileNotFoundError: ``prior`` is None and an object has no teacher in ``policies``.
     """
-    general = fitted_model([data_root / n for n in config.distill.training_objects], config,
-                           data_root)
+    general = general_model(config, data_root)
     rows = []
     for name in names:
         data = load_dataset(data_root / config.distill.transfer_data.get(name, name))

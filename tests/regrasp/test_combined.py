@@ -190,3 +190,36 @@ def test_bad_distill_flags_exit_naming_the_flag_before_anything_is_read(tmp_path
         main(["regrasp", "distill", "--targets", "undo", "--data-root", str(tmp_path),
               "--out", str(tmp_path / "combined.pt"), *flags])
     assert not list(tmp_path.iterdir())
+
+
+def test_a_student_and_a_teacher_that_read_other_modalities_see_their_own(tmp_path):
+    from regrasp.model import modality_frames
+
+    data = {"cylinder": _with_errors(_synthetic(n=60, seed=0), np.random.default_rng(1))}
+    _write(tmp_path / "cylinder", data["cylinder"])
+    d, failed = data["cylinder"], ~data["cylinder"].success
+    model = GraspModel.fit(d, _CFG, components=20, modalities=("fingers",),
+                           modality_components=3)
+    teacher = LinearRegraspPolicy(np.random.default_rng(0).normal(0, 0.01, 6 * 8),
+                                  np.eye(6) * 1e-6, "action")
+    trained = {"cylinder": TrainedObject("cylinder", model, teacher, [], 0.0)}
+    fast = DistillConfig(hidden=2, iterations=200, patience=100, lm_max_nfev=5,
+                         training_objects=("cylinder",), modalities=("wrench",),
+                         modality_components=2)
+    config = RegraspConfig(features=_CFG, antisymmetric_share=0.0, distill=fast)
+    combined = distill(trained, tmp_path, config)
+    assert combined.net.W1.shape[1] == 20 + 2
+    X, Y = transfer_set(trained, data, combined.model)
+    others = modality_frames(d, failed)
+    np.testing.assert_array_equal(X[:, 20:], combined.model.others(others))  # the wrench's
+    own = model.encode(d.tactile[failed], others=others)[1]
+    np.testing.assert_allclose(Y, model.policy_inputs(own, 5) @ teacher.W.T)  # the fingers'
+    still = {"fingers": np.zeros_like(others["fingers"]), "wrench": others["wrench"]}
+    assert not np.allclose(Y, trained["cylinder"].correction(
+        model.encode(d.tactile[failed], others=still)[1]))
+    save_combined(combined, tmp_path / "combined.pt")
+    again = load_combined(tmp_path / "combined.pt", config)
+    np.testing.assert_allclose(again.correct(d.tactile[failed], others), combined.net(X),
+                               atol=1e-12)
+    with pytest.raises(ValueError, match=r"distill.modalities: \['orientation'\] not among"):
+        DistillConfig(modalities=("orientation",))
