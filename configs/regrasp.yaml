@@ -41,6 +41,11 @@ reps:
   # mean and costs the combined policy 2.7-8.0 points on the box (round 17): off, but on for
   # the ball alone (object_reps below).
   baseline: none
+  # [fingers, wrench]: the policy also reads a whitened PCA (modality_components inputs) of the
+  # pooled finger joints and wrist force-torque, still a linear map (docs/regrasp-rounds.md
+  # round 24); []: the seed's 5 tactile inputs. distill.modalities does the same for the network.
+  modalities: []
+  modality_components: 5
 # Per object, reps values that differ from the ones above. The ball's search with 200 regrasps
 # per update and the floor: over four distillations each, its combined policy holds 71.0 % of
 # ball grasps against 66.2 % (Welch p = 0.010), the other objects within 1.1 points
