@@ -12,7 +12,8 @@ from gps.utils.config import ConfigError, from_dict, to_dict
 from regrasp.sthmp import STHMPConfig
 
 __all__ = ["ADJUSTMENT_AXES", "EXPLORATIONS", "OTHER_MODALITIES", "TARGETS", "DistillConfig",
-           "MDGPSConfig", "ObjectSettings", "REPSRunConfig", "RegraspConfig", "SearchConfig"]
+           "MDGPSConfig", "ObjectSettings", "REPSRunConfig", "RegraspConfig", "SearchConfig",
+           "check_modalities"]
 
 EXPLORATIONS = ("parameter", "action")
 """How a regrasp policy explores: in its weights (the seed's) or in its adjustment."""
@@ -105,7 +106,7 @@ class REPSRunConfig:
         return self.components + (self.modality_components if self.modalities else 0)
 
     def __post_init__(self) -> None:
-        _check_modalities("reps", self.modalities, self.modality_components)
+        check_modalities("reps", self.modalities, self.modality_components)
         if self.baseline not in BASELINES:
             raise ValueError(f"reps.baseline must be one of {BASELINES}, got {self.baseline!r}")
         if self.reuse < 1:
@@ -121,7 +122,7 @@ class REPSRunConfig:
                              f"{self.exploration!r}")
 
 
-def _check_modalities(section: str, modalities: tuple[str, ...], components: int) -> None:
+def check_modalities(section: str, modalities: tuple[str, ...], components: int) -> None:
     """Refuse unknown or repeated ``modalities`` and a PCA of fewer than one component."""
     bad = [m for m in modalities if m not in OTHER_MODALITIES]
     if bad:
@@ -227,7 +228,7 @@ class DistillConfig:
         return tuple(ADJUSTMENT_AXES.index(a) for a in self.undo_components)
 
     def __post_init__(self) -> None:
-        _check_modalities("distill", self.modalities, self.modality_components)
+        check_modalities("distill", self.modalities, self.modality_components)
         if self.targets not in TARGETS:
             raise ValueError(f"distill.targets must be one of {list(TARGETS)}, got "
                              f"{self.targets!r}")

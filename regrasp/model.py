@@ -41,7 +41,7 @@ import numpy as np
 import torch
 
 from envs.tactile import mirror_pads
-from regrasp.config import OTHER_MODALITIES
+from regrasp.config import OTHER_MODALITIES, check_modalities
 from regrasp.data import GraspDataset
 from regrasp.predictor import FeatureExtractor, linear_svm, pooled
 from regrasp.sthmp import STHMPConfig, early_cells, sthmp_features
@@ -96,7 +96,8 @@ def _principal_axes(Z: np.ndarray, k: int, center: bool) -> tuple[np.ndarray, np
 def modality_frames(data: Any, rows: Any = slice(None)) -> dict[str, np.ndarray]:
     """The ``rows`` of every :data:`OTHER_MODALITIES` field of ``data`` (a data set or record).
 
-    What :meth:`GraspModel.encode` reads as ``others``.
+    What :meth:`GraspModel.encode` reads as ``others``; ``rows=None`` makes one record's
+    frames (T, d) a batch of one.
     """
     return {m: np.asarray(getattr(data, m))[rows] for m in OTHER_MODALITIES}
 
@@ -127,12 +128,9 @@ class ModalityPCA:
     def fit(cls, data: GraspDataset, modalities: tuple[str, ...], components: int,
             levels: tuple[int, ...]) -> ModalityPCA:
         """Fit on every grasp of ``data`` (as the tactile PCA is)."""
-        bad = [m for m in modalities if m not in OTHER_MODALITIES]
-        if bad or not modalities:
-            raise ValueError(f"modalities must be a non-empty subset of {OTHER_MODALITIES}, "
-                             f"got {list(modalities)}")
-        if components < 1:
-            raise ValueError(f"modality_components must be >= 1, got {components}")
+        if not modalities:
+            raise ValueError("a modality PCA needs one or more modalities")
+        check_modalities("GraspModel.fit", modalities, components)
         F = cls._pooled(modality_frames(data), modalities, levels)
         mean, std = F.mean(axis=0), F.std(axis=0)
         std = np.where(std > 1e-12, std, 1.0)
