@@ -3,11 +3,12 @@
 The general grasp model (dictionary, SVM, 20-component PCA) is fitted on the union of the
 training objects' data sets, so one feature space serves every object, the novel one
 included. The transfer set (seed 000 §3.3) takes each training object's failed grasps (of its
-training data set, or of the larger collection ``distill.transfer_data`` names): the input is
-their general 20-D PCA features, the target the object's linear policy's correction (its mean
-weights on its own 5 PCA features), or with ``distill.targets: undo`` the exact undo of the
-grasp's error that only the simulator knows (a privileged teacher, not the seed's), or with
-``search`` each grasp's own local search around its teacher (:mod:`regrasp.search`).
+training data set, or of the larger collection ``distill.transfer_data`` names). The input is
+their general 20-D PCA features (then ``distill.modalities``' PCA, when set). The target is
+the object's linear policy's correction (its mean weights on its own 5 PCA features), or
+with ``distill.targets: undo`` the exact undo of the grasp's error that only the simulator
+knows (a privileged teacher, not the seed's), or with ``search`` each grasp's own local
+search around its teacher (:mod:`regrasp.search`).
 """
 
 from __future__ import annotations
@@ -31,8 +32,7 @@ from regrasp.search import load_search, merge_searches, search_targets
 from regrasp.train import TrainedObject, fitted_model
 
 __all__ = ["GENERAL", "CombinedPolicy", "distill", "general_model", "load_combined",
-           "network_inputs",
-           "save_combined", "teacher_key", "transfer_set"]
+           "network_inputs", "save_combined", "teacher_key", "transfer_set"]
 
 
 def teacher_key(name: str) -> str:
@@ -42,7 +42,7 @@ def teacher_key(name: str) -> str:
 
 @dataclass
 class CombinedPolicy:
-    """The general grasp model and the network (20 PCA features → 6-D correction).
+    """The general grasp model and the network (20 PCA features [+ k] → 6-D correction).
 
     With ``teachers`` (``distill.teacher_inputs``) the network also reads, after the 20
     general features, the first ``teacher_components`` policy inputs of each teacher's own
@@ -71,7 +71,8 @@ class CombinedPolicy:
         """Corrections (N, 6) for sensing windows' tactile images (N, T, 7, 8).
 
         ``others``: the windows' other modalities (:func:`~regrasp.model.modality_frames`),
-        needed when a teacher model the network reads has them among its features.
+        needed when a model the network reads has them among its features (the general one
+        with ``distill.modalities``, a teacher's with its ``reps.modalities``).
         """
         return self.correction({m: model.encode(tactile, others=others)[1]
                                 for m, model in self.models().items()})
@@ -178,11 +179,9 @@ def distill(trained: dict[str, TrainedObject], data_root: Path, config: RegraspC
             failed = ~data.success
             result = merge_searches([load_search(Path(data_root) / f / name, data.offset[failed])
                                      for f in cfg.search_data])
-            searched[name] = search_targets(result, config.search.std,
-                                            centre.correct(data.tactile[failed],
-                                                           modality_frames(data, failed))
-                                            if centre
-                                            else None)
+            prior = (centre.correct(data.tactile[failed], modality_frames(data, failed))
+                     if centre else None)
+            searched[name] = search_targets(result, config.search.std, prior)
     X, Y = transfer_set(trained, datasets, general, k, cfg.targets, cfg.undo_dims, searched)
     # the undo's components left out are zero by definition: the net is not fitted to them
     fitted = list(cfg.undo_dims) if cfg.targets == "undo" else list(range(Y.shape[1]))
