@@ -61,9 +61,10 @@ def _grasp(job: tuple[np.ndarray, ShakeMode]) -> GraspResult:
     shake = [False]
 
     def decide(window: GraspRecord) -> bool:
+        others = modality_frames(window, None)  # once per window, not per model
         for names in groups:
             model = models[names[0]]
-            X, phi = model.encode(window.tactile[None], others=modality_frames(window, None))
+            X, phi = model.encode(window.tactile[None], others=others)
             seen.update(dict.fromkeys(names, (phi[0], bool(model.predict(X)[0]))))
         stable = seen[str(_STATE["decider"])][1]
         shake[0] = window.lifted and (mode == "always" or (mode == "if_stable" and stable))
