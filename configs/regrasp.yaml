@@ -41,6 +41,10 @@ reps:
   # mean and costs the combined policy 2.7-8.0 points on the box (round 17): off, but on for
   # the ball alone (object_reps below).
   baseline: none
+  # rho > 0: each update's regression is the MAP fit under a Gaussian prior centred on the
+  # old map (rho = 1 counts it as much as the batch), so a map of many weights gathers its
+  # columns over several batches (action exploration, one mode); 0: the seed's fit.
+  mean_prior: 0.0
   # [fingers, wrench]: the policy also reads a whitened PCA (modality_components inputs) of the
   # pooled finger joints and wrist force-torque, still a linear map (docs/regrasp-rounds.md
   # round 24); []: the seed's 5 tactile inputs. distill.modalities does the same for the network.

@@ -183,6 +183,7 @@ def reps_linear_gaussian_update(contexts: np.ndarray, actions: np.ndarray, R: np
                                 epsilon: float, ridge: np.ndarray | float = 1e-6,
                                 regularization: float = 1e-6,
                                 features: np.ndarray | None = None,
+                                previous: np.ndarray | None = None, prior_weight: float = 0.0,
                                 ) -> tuple[np.ndarray, np.ndarray, float]:
     """One REPS update of a linear-Gaussian policy ``a ~ N(W s, Σ)`` from its samples.
 
@@ -193,6 +194,14 @@ def reps_linear_gaussian_update(contexts: np.ndarray, actions: np.ndarray, R: np
     parameters it drew, so a d·k-weight map learns from fewer samples than a search over those
     weights would need.
 
+    With ``prior_weight`` ρ > 0 the fit is the MAP estimate under a Gaussian prior centred on
+    the old map W₀: ``W = (Sᵀ D S + (λ + ρ) I)⁻¹ (Sᵀ D A + ρ W₀ᵀ)``. The weights sum to 1, so
+    for whitened contexts (Sᵀ D S ≈ I) ρ = 1 counts W₀ as much as the batch, and the map moves
+    about 1/(1 + ρ) of the way to the batch's own fit. This is the penalty form of a trust
+    region on the mean in the weighted-ML step (the M-step bound of MPO, Abdolmaleki et al.
+    2018): REPS bounds the sample weights' KL, not how far the regression on them jumps, and a
+    map of many weights fitted to one batch carries that batch's noise in every column.
+
     Args:
         contexts: Contexts sᵢ (N, k).
         actions: Actions aᵢ (N, d) taken by the old policy in them.
@@ -201,12 +210,21 @@ def reps_linear_gaussian_update(contexts: np.ndarray, actions: np.ndarray, R: np
         ridge: Added to Σ's diagonal, scalar or (d,).
         regularization: λ, for a batch whose weighted contexts do not span k dimensions.
         features: Baseline features of the contexts, :func:`reps_weights`.
+        previous: The old map W₀ (d, k), the prior's centre (needed when ρ > 0).
+        prior_weight: ρ ≥ 0, the prior's weight against the batch's; 0: the plain fit.
 
     Returns:
         New W (d, k), new Σ (d, d), and η*.
+
+    Raises:
+        ValueError: ρ < 0, or ρ > 0 without ``previous``.
     """
+    if prior_weight < 0 or (prior_weight > 0 and previous is None):
+        raise ValueError(f"prior_weight must be >= 0 and, when > 0, come with the previous "
+                         f"map; got prior_weight={prior_weight}, previous={previous is not None}")
     d, eta = reps_weights(R, epsilon, features=features)
-    W, cov = _weighted_linear_gaussian(contexts, actions, d, ridge, regularization)
+    prior = None if prior_weight == 0 else (np.asarray(previous, dtype=np.float64), prior_weight)
+    W, cov = _weighted_linear_gaussian(contexts, actions, d, ridge, regularization, prior)
     return W, cov, eta
 
 
@@ -285,20 +303,31 @@ def _log_gaussian(residuals: np.ndarray, cov: np.ndarray) -> np.ndarray:
         - 0.5 * residuals.shape[1] * np.log(2 * np.pi)
 
 
-def _weighted_regression(S: np.ndarray, A: np.ndarray, d: np.ndarray,
-                         regularization: float) -> np.ndarray:
-    """W (d, k) of the weighted least-squares fit ``A ≈ S Wᵀ``, ``(Sᵀ D S + λI)⁻¹ Sᵀ D A``."""
+def _weighted_regression(S: np.ndarray, A: np.ndarray, d: np.ndarray, regularization: float,
+                         prior: tuple[np.ndarray, float] | None = None) -> np.ndarray:
+    """W (d, k) of the weighted least-squares fit ``A ≈ S Wᵀ``, ``(Sᵀ D S + λI)⁻¹ Sᵀ D A``.
+
+    With ``prior`` (W₀, ρ) the MAP fit ``(Sᵀ D S + (λ + ρ) I)⁻¹ (Sᵀ D A + ρ W₀ᵀ)``.
+    """
     Sd = S * d[:, None]
-    return np.linalg.solve(S.T @ Sd + regularization * np.eye(S.shape[1]), Sd.T @ A).T
+    lhs, rhs = S.T @ Sd + regularization * np.eye(S.shape[1]), Sd.T @ A
+    if prior is not None:
+        centre, rho = prior
+        lhs, rhs = lhs + rho * np.eye(S.shape[1]), rhs + rho * centre.T
+    return np.linalg.solve(lhs, rhs).T
 
 
 def _weighted_linear_gaussian(contexts: np.ndarray, actions: np.ndarray, d: np.ndarray,
                               ridge: np.ndarray | float, regularization: float,
+                              prior: tuple[np.ndarray, float] | None = None,
                               ) -> tuple[np.ndarray, np.ndarray]:
-    """Weighted ML fit (W, Σ) of ``a ~ N(W s, Σ)`` with weights d summing to 1."""
+    """Weighted ML fit (W, Σ) of ``a ~ N(W s, Σ)``, weights d summing to 1.
+
+    With ``prior``, W is the MAP fit of :func:`_weighted_regression`.
+    """
     S = np.asarray(contexts, dtype=np.float64)
     A = np.asarray(actions, dtype=np.float64)
-    W = _weighted_regression(S, A, d, regularization)
+    W = _weighted_regression(S, A, d, regularization, prior)
     res = A - S @ W.T
     Z = 1.0 - float(d @ d)
     cov = (d[:, None] * res).T @ res / max(Z, 1e-12)

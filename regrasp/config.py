@@ -91,6 +91,14 @@ class REPSRunConfig:
     adjustments recover (small errors) stop outweighing those that only a good adjustment
     recovers. ``none``: the seed's weights, ``exp(R/η)``."""
 
+    mean_prior: float = 0.0
+    """ρ, the old map's weight in each update's regression (``exploration: action``, one
+    mode): the MAP fit under a Gaussian prior centred on it,
+    :func:`~gps.reps.reps_linear_gaussian_update`. The REPS weights sum to 1 and the inputs
+    are whitened, so ρ = 1 counts the old map as much as the batch and each update moves the
+    map about 1/(1 + ρ) of the way to the batch's fit: a map of many weights gathers its
+    columns over several batches instead of carrying the last one's noise. 0: the seed's fit."""
+
     modalities: tuple[str, ...] = ()
     """Other modalities the policy reads after its ``components`` tactile inputs, of
     :data:`OTHER_MODALITIES`: a whitened PCA of their temporally pooled frames
@@ -116,6 +124,12 @@ class REPSRunConfig:
                              f"{self.exploration!r}")
         if self.modes < 1:
             raise ValueError(f"reps.modes must be >= 1, got {self.modes}")
+        if self.mean_prior < 0:
+            raise ValueError(f"reps.mean_prior must be >= 0, got {self.mean_prior}")
+        if self.mean_prior > 0 and (self.exploration != "action" or self.modes > 1):
+            raise ValueError(f"reps.mean_prior={self.mean_prior} needs reps.exploration="
+                             f"'action' and reps.modes=1 (it is a prior on one map's "
+                             f"regression), got {self.exploration!r} and {self.modes}")
         if self.modes > 1 and self.exploration != "action":
             raise ValueError(f"reps.modes={self.modes} needs reps.exploration='action' (a "
                              "mixture's modes are fitted by weighted regression), got "

@@ -149,16 +149,22 @@ class LinearRegraspPolicy:
 
     def updated(self, samples: np.ndarray, phis: np.ndarray, rewards: np.ndarray,
                 epsilon: float, ridge: np.ndarray, baseline: np.ndarray | None = None,
-                ) -> LinearRegraspPolicy:
+                mean_prior: float = 0.0) -> LinearRegraspPolicy:
         """The REPS update from ``explore``'s samples (N, ·), features (N, n), rewards (N,).
 
         ``ridge`` (Σ's size) floors Σ's diagonal; ``baseline`` holds the value features of
-        the samples' contexts (:func:`~gps.reps.reps_weights`), None for the plain weights.
+        the samples' contexts (:func:`~gps.reps.reps_weights`), None for the plain weights;
+        ``mean_prior`` (``exploration="action"`` only) weighs this map as the regression's
+        prior (``reps.mean_prior``).
         """
         if self.exploration == "action":
             W, cov, _ = reps_linear_gaussian_update(self.inputs(phis), samples, rewards,
-                                                    epsilon, ridge, features=baseline)
+                                                    epsilon, ridge, features=baseline,
+                                                    previous=self.W, prior_weight=mean_prior)
             return LinearRegraspPolicy(W.ravel(), cov, "action", self.bias)
+        if mean_prior:
+            raise ValueError("mean_prior is a prior on the action map's regression; a "
+                             "parameter-exploring policy has none")
         mean, cov, _ = reps_update(samples, rewards, epsilon, ridge, features=baseline)
         return LinearRegraspPolicy(mean, cov, "parameter", self.bias)
 
@@ -257,11 +263,15 @@ class MixtureRegraspPolicy:
 
     def updated(self, samples: np.ndarray, phis: np.ndarray, rewards: np.ndarray,
                 epsilon: float, ridge: np.ndarray, baseline: np.ndarray | None = None,
-                ) -> MixtureRegraspPolicy:
+                mean_prior: float = 0.0) -> MixtureRegraspPolicy:
         """The REPS update from ``explore``'s actions (N, 6), features (N, n), rewards (N,).
 
-        ``baseline`` as in :meth:`LinearRegraspPolicy.updated`.
+        ``baseline`` as in :meth:`LinearRegraspPolicy.updated`; a mixture's EM takes no
+        ``mean_prior``.
         """
+        if mean_prior:
+            raise ValueError("mean_prior is a prior on one map's regression; a mixture's EM "
+                             "takes none (reps.modes=1)")
         Ws, cov, weights, _ = reps_mixture_update(
             self.inputs(phis), samples, rewards, epsilon, [m.W for m in self.modes],
             self.modes[0].cov, self.weights, ridge, features=baseline)
@@ -383,7 +393,7 @@ def learn_policy(grasp: Callable[[np.ndarray, bool], list[GraspOutcome]],
         fit = Batch(*(np.concatenate(parts) for parts in zip(*batches, batch, strict=True)))
         baseline = value_features(fit.phis[:, :config.inputs], config.baseline)
         policy = policy.updated(fit.samples, fit.phis, fit.rewards, config.epsilon, ridge,
-                                baseline)
+                                baseline, config.mean_prior)
         batches = (*batches, batch)[-keep:] if keep else ()
         if checkpoint is not None:
             checkpoint(SearchState(policy, curve, batches))

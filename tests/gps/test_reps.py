@@ -89,6 +89,38 @@ def test_linear_gaussian_update_is_the_weighted_least_squares_fit():
     np.testing.assert_allclose(cov, (d[:, None] * res).T @ res / (1 - d @ d), atol=1e-10)
 
 
+def test_a_prior_on_the_old_map_is_the_weighted_fit_with_pseudo_rows_at_it():
+    """prior_weight ρ: the fit equals least squares on the batch's rows √dᵢ sᵢ plus k rows
+    √ρ eⱼ whose targets are √ρ W₀'s columns (computed another way); ρ → ∞ keeps W₀, and
+    with W₀ the truth a prior fit lands nearer it than the plain fit over many batches."""
+    rng = np.random.default_rng(8)
+    S, A, R = rng.normal(size=(60, 4)), rng.normal(size=(60, 3)), rng.normal(size=60)
+    W0 = rng.normal(size=(3, 4))
+    W, cov, _ = reps_linear_gaussian_update(S, A, R, 0.8, ridge=0.0, regularization=0.0,
+                                            previous=W0, prior_weight=0.7)
+    d, _ = reps_weights(R, 0.8)
+    rows = np.vstack([S * np.sqrt(d)[:, None], np.sqrt(0.7) * np.eye(4)])
+    targets = np.vstack([A * np.sqrt(d)[:, None], np.sqrt(0.7) * W0.T])
+    ref = np.linalg.lstsq(rows, targets, rcond=None)[0].T
+    np.testing.assert_allclose(W, ref, atol=1e-10)
+    res = A - S @ ref.T
+    np.testing.assert_allclose(cov, (d[:, None] * res).T @ res / (1 - d @ d), atol=1e-10)
+    held = reps_linear_gaussian_update(S, A, R, 0.8, previous=W0, prior_weight=1e9)[0]
+    np.testing.assert_allclose(held, W0, atol=1e-6)
+
+    truth, errors = -2 * np.eye(2, 6), {0.0: [], 2.0: []}
+    for _ in range(50):  # 12 weights from 40 noisy samples per batch
+        S = rng.normal(size=(40, 6))
+        A = S @ truth.T + rng.normal(0, 1.0, (40, 2))
+        for rho in errors:
+            W = reps_linear_gaussian_update(S, A, np.zeros(40), 1.0, previous=truth,
+                                            prior_weight=rho)[0]
+            errors[rho].append(np.sum((W - truth)**2))
+    assert np.mean(errors[2.0]) < 0.2 * np.mean(errors[0.0])
+    with pytest.raises(ValueError, match="prior_weight"):
+        reps_linear_gaussian_update(S, A, R[:40], 1.0, prior_weight=1.0)
+
+
 def test_linear_gaussian_policy_learns_a_context_dependent_action():
     """Return is high when a ≈ −2 s; the learned map approaches W = −2 I."""
     rng = np.random.default_rng(5)

@@ -154,6 +154,41 @@ def test_a_baseline_update_weighs_the_batch_against_its_value_features(explorati
         REPSRunConfig(baseline="cubic")
 
 
+def test_a_mean_prior_update_is_the_fit_shrunk_towards_the_map_it_starts_from():
+    """reps.mean_prior: update 2's map is the REPS step on its batches with update 1's map as
+    the regression's prior, and lies between that map and the plain step's; the config
+    refuses it where there is no single map to shrink towards."""
+    rng = np.random.default_rng(0)
+
+    def grasp(offsets, regrasp):
+        return [GraspOutcome(rng.normal(size=5), bool(o[0] < 0), bool(o[0] < -0.005))
+                for o in offsets]
+
+    cfg = REPSRunConfig(updates=2, samples_per_update=40, exploration="action", reuse=2,
+                        mean_prior=1.5)
+    saved: list = []
+    learn_policy(grasp, lambda n: rng.normal(0, 0.01, (n, 6)), cfg, np.random.default_rng(1),
+                 checkpoint=lambda state: saved.append(copy.deepcopy(state)))
+    before, after = saved[0].policy, saved[1].policy
+    ridge = cfg.min_std**2 * np.diag(LinearRegraspPolicy.initial(5, cfg.init_std,
+                                                                 "action").cov)
+    # reuse 2: update 2 fits both batches (and keeps them in the states)
+    fit = [np.concatenate(parts)
+           for parts in zip(saved[0].batches[0], saved[1].batches[0], strict=True)]
+    expected = before.updated(*fit, cfg.epsilon, ridge, mean_prior=1.5)
+    np.testing.assert_allclose(after.mean, expected.mean, rtol=1e-12)
+    plain = before.updated(*fit, cfg.epsilon, ridge)
+    # the whitened-ish inputs make the prior fit about (plain + 1.5 before) / 2.5
+    between = (plain.mean + 1.5 * before.mean) / 2.5
+    assert np.linalg.norm(after.mean - between) < 0.3 * np.linalg.norm(plain.mean - before.mean)
+    with pytest.raises(ValueError, match="reps.mean_prior"):
+        REPSRunConfig(mean_prior=1.0)  # parameter exploration
+    with pytest.raises(ValueError, match="reps.mean_prior"):
+        REPSRunConfig(mean_prior=1.0, exploration="action", modes=2)
+    with pytest.raises(ValueError, match="reps.mean_prior must be >= 0"):
+        REPSRunConfig(mean_prior=-1.0, exploration="action")
+
+
 def test_a_search_does_not_resume_with_the_other_exploration():
     cfg = REPSRunConfig(updates=2, exploration="action")
     start = SearchState(LinearRegraspPolicy.initial(5, cfg.init_std, "parameter"), [0.1])
