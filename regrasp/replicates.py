@@ -1,4 +1,4 @@
-"""Replicated evaluations: a Table 1 cell's spread over several runs, and two sets compared.
+"""Replicated evaluations: a Table 1 cell's spread over several runs, and sets compared.
 
 A combined policy's success moves with the distillation (its split and initial weights,
 ``distill.seed``) as well as with the grasps (round 18: the shipped teachers' four
@@ -6,10 +6,10 @@ distillations hold 65.7–69.0 % of the same box grasps). One evaluation per tea
 cannot tell a teacher change from that spread. :func:`replicate_summary` reads several
 ``gps regrasp eval --out`` folders per set (each a replicate: another distillation or
 training seed, evaluated on the same grasps) and gives each Table 1 cell's mean, standard
-deviation and range over them; with two sets, the difference of their means and Welch's
-two-sided t-test over the replicates, whose variance is the replicates' own spread, not the
-grasps' (:func:`~regrasp.evaluate.paired_comparison` answers the per-grasp question for one
-pair of evaluations).
+deviation and range over them; for each set after the first, the difference of its mean
+from the first's and Welch's two-sided t-test over the replicates, whose variance is the
+replicates' own spread, not the grasps' (:func:`~regrasp.evaluate.paired_comparison`
+answers the per-grasp question for one pair of evaluations).
 """
 
 from __future__ import annotations
@@ -61,16 +61,24 @@ class CellSpread(NamedTuple):
 
 @dataclass(frozen=True)
 class ReplicateRow:
-    """A Table 1 cell over the replicates of each set, and the sets' difference."""
+    """A Table 1 cell over the replicates of each set, and each later set against the first."""
 
     object: str
     column: str
     sets: dict[str, CellSpread]
-    difference: float = np.nan
-    """Second set's mean minus the first's (two sets only)."""
-    p: float = np.nan
-    """Welch's two-sided t-test of the two sets' replicates (NaN below two replicates per
-    set, with no spread in either, or for one set)."""
+    versus: dict[str, tuple[float, float]] = dataclasses.field(default_factory=dict)
+    """Per set after the first: its mean minus the first's, and Welch's two-sided p of the
+    two sets' replicates (NaN below two replicates per set, or with no spread in either)."""
+
+    @property
+    def difference(self) -> float:
+        """Of two sets, the second's mean minus the first's (NaN otherwise)."""
+        return next(iter(self.versus.values()))[0] if len(self.versus) == 1 else np.nan
+
+    @property
+    def p(self) -> float:
+        """Of two sets, Welch's p of :attr:`difference` (NaN otherwise)."""
+        return next(iter(self.versus.values()))[1] if len(self.versus) == 1 else np.nan
 
 
 def _spread(v: np.ndarray) -> CellSpread:
@@ -78,8 +86,18 @@ def _spread(v: np.ndarray) -> CellSpread:
                       float(v.min()), float(v.max()), tuple(float(x) for x in v))
 
 
+def _versus(a: np.ndarray, b: np.ndarray) -> tuple[float, float]:
+    """The mean of b minus that of a, and Welch's two-sided p (NaN where undefined)."""
+    spread = len(a) > 1 and len(b) > 1 and (np.ptp(a) > 0 or np.ptp(b) > 0)
+    return float(b.mean() - a.mean()), float(
+        ttest_ind(b, a, equal_var=False).pvalue) if spread else np.nan
+
+
 def replicate_summary(groups: Mapping[str, Sequence[Path]]) -> list[ReplicateRow]:
-    """Each object's rate columns over the replicates of one or two sets of evaluations.
+    """Each object's rate columns over the replicates of one or more sets of evaluations.
+
+    Every set after the first is compared with the first (:attr:`ReplicateRow.versus`), as
+    configs are compared with a baseline; the rest of the pairs are one call each.
 
     Args:
         groups: A label per set, each with its evaluation folders (one per replicate).
@@ -88,45 +106,41 @@ def replicate_summary(groups: Mapping[str, Sequence[Path]]) -> list[ReplicateRow
         A row per object and rate column that every folder of every set holds.
 
     Raises:
-        ValueError: no sets, more than two, or a set without folders.
+        ValueError: no sets, or a set without folders.
     """
-    if not 1 <= len(groups) <= 2:
-        raise ValueError(f"replicate_summary compares one or two sets, got {len(groups)}")
+    if not groups:
+        raise ValueError("replicate_summary needs at least one set of evaluations")
     empty = [label for label, folders in groups.items() if not folders]
     if empty:
         raise ValueError(f"the set {empty[0]!r} holds no evaluation folders")
     rates = {label: replicate_rates(folders) for label, folders in groups.items()}
     names = table_order(set.intersection(*(set(r) for r in rates.values())))
+    first, *later = groups
     rows = []
     for name in names:
         for column in RATE_COLUMNS:
-            values = [rates[label][name][column] for label in groups]
-            if any(np.isnan(v).any() for v in values):
+            values = {label: rates[label][name][column] for label in groups}
+            if any(np.isnan(v).any() for v in values.values()):
                 continue
-            row = ReplicateRow(name, column, {label: _spread(v) for label, v
-                                              in zip(groups, values, strict=True)})
-            if len(values) == 2:
-                a, b = values
-                spread = len(a) > 1 and len(b) > 1 and (np.ptp(a) > 0 or np.ptp(b) > 0)
-                row = dataclasses.replace(row, difference=float(b.mean() - a.mean()), p=float(
-                    ttest_ind(b, a, equal_var=False).pvalue) if spread else np.nan)
-            rows.append(row)
+            rows.append(ReplicateRow(
+                name, column, {label: _spread(v) for label, v in values.items()},
+                {label: _versus(values[first], values[label]) for label in later}))
     return rows
 
 
 def replicate_table(rows: list[ReplicateRow]) -> str:
     """:func:`replicate_summary`'s rows as a markdown table (rates in percent)."""
     labels = list(rows[0].sets) if rows else []
-    two = len(labels) == 2
+    later = labels[1:]
     lines = ["| object | column | " + " | ".join(f"{lab}: mean ± sd [min–max] (n)"
                                                 for lab in labels)
-             + (f" | {labels[1]} − {labels[0]} | Welch p |" if two else " |"),
-             "|---|---|" + "---|" * (len(labels) + 2 * two)]
+             + "".join(f" | {lab} − {labels[0]} | Welch p" for lab in later) + " |",
+             "|---|---|" + "---|" * (len(labels) + 2 * len(later))]
     for r in rows:  # one replicate has no sd, and a set without one no test: "–"
         cells = [f"{100 * c.mean:.1f} ± {f'{100 * c.sd:.1f}' if c.n > 1 else '–'} "
                  f"[{100 * c.low:.1f}–{100 * c.high:.1f}] ({c.n})" for c in r.sets.values()]
-        if two:
-            cells += [f"{100 * r.difference:+.1f}", f"{r.p:.3g}" if np.isfinite(r.p) else "–"]
+        for difference, p in r.versus.values():
+            cells += [f"{100 * difference:+.1f}", f"{p:.3g}" if np.isfinite(p) else "–"]
         lines.append(f"| {r.object} | {r.column} | " + " | ".join(cells) + " |")
     return "\n".join(lines)
 

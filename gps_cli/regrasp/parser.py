@@ -184,13 +184,16 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                     help="a panel per object and column: each pair's two rates joined by a "
                          "line, and the pooled ones")
     sp = sub.add_parser("spread", help="Table 1's cells over replicated evaluations (e.g. "
-                        "distillation seeds), and two sets compared (Welch's t-test)")
+                        "distillation seeds), and sets compared with the first (Welch's "
+                        "t-test)")
     sp.add_argument("evals", type=Path, nargs="+", metavar="EVAL",
                     help="`eval --out` folders, one per replicate, best on the same grasps "
                          "(the same --seed and --grasps), so that only the policies differ")
-    sp.add_argument("--vs", type=Path, nargs="+", default=None, metavar="EVAL",
-                    help="a second set's folders: the table adds its mean minus the first's "
-                         "and Welch's two-sided p over the replicates")
+    sp.add_argument("--vs", type=Path, nargs="+", action="append", default=None,
+                    metavar="EVAL",
+                    help="another set's folders (repeat --vs for more sets): the table adds "
+                         "each set's mean minus the first's and Welch's two-sided p over the "
+                         "replicates")
     sp.add_argument("--labels", nargs="+", default=None, help="a label per set")
     sp.add_argument("--columns", nargs="+", default=list(RATE_COLUMNS), choices=RATE_COLUMNS,
                     help="the Table 1 columns to summarise (default: every rate column)")

@@ -112,9 +112,9 @@ def _replicate_report(args: argparse.Namespace, labels: list[str], evals: list[P
 
 
 def spread(args: argparse.Namespace) -> int:
-    """``gps regrasp spread EVAL... [--vs EVAL...]``: replicates summarised per cell."""
-    sets = [args.evals] + ([args.vs] if args.vs else [])
-    labels = args.labels or ["A", "B"][:len(sets)]
+    """``gps regrasp spread EVAL... [--vs EVAL...]...``: replicates summarised per cell."""
+    sets = [args.evals, *(args.vs or [])]
+    labels = args.labels or [chr(ord("A") + i) for i in range(len(sets))]
     if len(labels) != len(sets):
         raise SystemExit(f"--labels: {len(labels)} given for {len(sets)} sets of evaluations")
     if len(set(labels)) != len(labels):

@@ -79,8 +79,29 @@ def test_one_set_alone_and_bad_sets_are_refused_by_name(tmp_path, capsys):
         main(["regrasp", "spread", str(a[0]), "--vs", str(a[1]), "--labels", "x"])
     with pytest.raises(SystemExit, match="name the same set twice"):
         main(["regrasp", "spread", str(a[0]), "--vs", str(a[1]), "--labels", "x", "x"])
-    with pytest.raises(ValueError, match="one or two sets, got 3"):
-        replicate_summary({"A": a, "B": a, "C": a})
+    with pytest.raises(ValueError, match="at least one set"):
+        replicate_summary({})
+
+
+def test_each_later_set_is_compared_with_the_first(tmp_path, capsys):
+    """Three sets: each of the later two gets its own difference from the first and its own
+    Welch p (the same as that pair's alone), and the CLI's repeated --vs gives them."""
+    a_rates, b_rates, c_rates = [0.60, 0.65, 0.70], [0.70, 0.72, 0.74], [0.50, 0.52, 0.57]
+    a, b, c = (_evals(tmp_path, k, r) for k, r in zip("abc", [a_rates, b_rates, c_rates],
+                                                                  strict=True))
+    rows = replicate_summary({"A": a, "B": b, "C": c})
+    combined = next(r for r in rows if (r.object, r.column) == ("box", "combined_1"))
+    assert combined.versus["B"] == pytest.approx((0.07, _welch_p(a_rates, b_rates)))
+    assert combined.versus["C"] == pytest.approx((np.mean(c_rates) - 0.65,
+                                                  _welch_p(a_rates, c_rates)))
+    pair = next(r for r in replicate_summary({"A": a, "C": c}) if r.column == "combined_1")
+    assert pair.p == pytest.approx(combined.versus["C"][1])
+    assert np.isnan(combined.p)  # of three sets, no single difference
+    assert main(["regrasp", "spread", *map(str, a), "--vs", *map(str, b), "--vs",
+                 *map(str, c), "--columns", "combined_1"]) == 0
+    out = capsys.readouterr().out
+    assert "| B − A | Welch p | C − A | Welch p |" in out
+    assert f"| +7.0 | {combined.versus['B'][1]:.3g} | -12.0 |" in out
 
 
 def test_replicate_distils_each_seed_as_distill_does_and_a_rerun_resumes(tmp_path, capsys):
