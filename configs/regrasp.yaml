@@ -43,7 +43,9 @@ reps:
   baseline: none
   # rho > 0: each update's regression is the MAP fit under a Gaussian prior centred on the
   # old map (rho = 1 counts it as much as the batch), so a map of many weights gathers its
-  # columns over several batches (action exploration, one mode); 0: the seed's fit.
+  # columns over several batches (action exploration, one mode); 0: the seed's fit. rho = 2
+  # on the ball's 15 inputs lagged over 10 updates: 65.9 % after one regrasp over three draws
+  # against 72.0 % (docs/regrasp-rounds.md round 25).
   mean_prior: 0.0
   # [fingers, wrench]: the policy also reads a whitened PCA (modality_components inputs) of the
   # pooled finger joints and wrist force-torque, still a linear map (docs/regrasp-rounds.md
