@@ -14,10 +14,9 @@ answers the per-grasp question for one pair of evaluations).
 
 from __future__ import annotations
 
-import dataclasses
 import textwrap
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import NamedTuple
 
@@ -66,7 +65,7 @@ class ReplicateRow:
     object: str
     column: str
     sets: dict[str, CellSpread]
-    versus: dict[str, tuple[float, float]] = dataclasses.field(default_factory=dict)
+    versus: dict[str, tuple[float, float]] = field(default_factory=dict)
     """Per set after the first: its mean minus the first's, and Welch's two-sided p of the
     two sets' replicates (NaN below two replicates per set, or with no spread in either)."""
 
