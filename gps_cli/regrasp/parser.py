@@ -155,6 +155,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     rt.add_argument("--seeds", type=int, nargs="+", required=True,
                     help="training seeds: the grasp model's dictionary, SVM and PCA, REPS's "
                          "grasps and draws")
+    rt.add_argument("--from", dest="from_dir", type=Path, default=None, metavar="FROM",
+                    help="an earlier replicate-teacher --out of this config with fewer "
+                         "updates: each seed's search goes on from FROM/seed-N's checkpoint "
+                         "(--updates more than it holds), not from scratch; FROM is kept")
     rt.add_argument("--act", choices=ACTS, default="sample",
                     help="how the policies act in the evaluation (as `eval --act`)")
     rt.add_argument("--out", type=Path, required=True,

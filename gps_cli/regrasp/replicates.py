@@ -10,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
-from gps.utils.io import atomic_write_text
+from gps.utils.io import atomic_write_bytes, atomic_write_text
 from gps_cli.regrasp.steps import (
     data_folder,
     distill_config,
@@ -32,7 +32,7 @@ from regrasp.evaluate import (
     verdict_errors,
 )
 from regrasp.replicates import paired_plot, replicate_plot, replicate_summary, replicate_table
-from regrasp.train import trained_mismatch
+from regrasp.train import load_curve, trained_mismatch
 
 
 def replicate(args: argparse.Namespace, config: RegraspConfig) -> int:
@@ -67,6 +67,7 @@ def replicate_teacher(args: argparse.Namespace, config: RegraspConfig) -> int:
     if not any(data.glob("chunk-*.npz")):  # one data set for every draw, not one per seed
         raise SystemExit(f"--data: no data set in {data}; collect it first (gps regrasp "
                          f"collect --object {args.object} --out {data})")
+    sources = _continued_searches(args, config)
     evals = []
     for seed in args.seeds:
         folder, run = args.out / f"seed-{seed}", train_config(config, args.object,
@@ -79,12 +80,50 @@ def replicate_teacher(args: argparse.Namespace, config: RegraspConfig) -> int:
                                  "another --out")
             print(f"seed {seed}: kept {path}")
         else:
+            checkpoint = folder / f"{args.object}.reps.pt"
+            if seed in sources and not checkpoint.is_file():  # a killed run goes on from its own
+                atomic_write_bytes(checkpoint, sources[seed].read_bytes())
+                print(f"seed {seed}: continuing {sources[seed]}", flush=True)
             print(f"seed {seed}: training", flush=True)
             train_teacher(args.object, run, data, 0, args.workers, folder)
         evaluate_into(config, [args.object], folder, None, folder / "eval", args.grasps,
                       args.workers, args.eval_seed, act=args.act, need_individual=True)
         evals.append(folder / "eval")
     return _replicate_report(args, labels, evals, ("after_1", "after_2", "after_3"))
+
+
+def _continued_searches(args: argparse.Namespace, config: RegraspConfig) -> dict[int, Path]:
+    """The REPS checkpoint ``--from`` gives each seed that OUT has not trained yet.
+
+    Each is a finished search of the same config and seed with fewer updates, so the run
+    goes on from it (as a search with more updates resumes) and gives what a training of the
+    run's updates from scratch gives, without spending the updates again. Refused by name,
+    before anything is written: a seed FROM lacks, one that holds the run's updates or more,
+    and one trained with other ``reps`` values or another seed.
+    """
+    if args.from_dir is None:
+        return {}
+    sources = {}
+    for seed in args.seeds:
+        if (args.out / f"seed-{seed}" / f"{args.object}.pt").is_file():
+            continue
+        trained = args.from_dir / f"seed-{seed}" / f"{args.object}.pt"
+        checkpoint = trained.with_name(f"{args.object}.reps.pt")
+        if not (trained.is_file() and checkpoint.is_file()):
+            raise SystemExit(f"--from: {trained.parent} holds no finished {args.object} "
+                             f"search ({trained.name} and {checkpoint.name})")
+        done = len(load_curve(trained)[0])
+        wanted = train_config(config, args.object, args.updates, seed).reps_for(
+            args.object).updates
+        if done >= wanted:
+            raise SystemExit(f"--from: {trained} holds {done} REPS updates and the run "
+                             f"{wanted}: give --updates more than {done}")
+        mismatch = trained_mismatch(trained, train_config(config, args.object, done, seed))
+        if mismatch:
+            raise SystemExit(f"--from: {trained} was trained with {mismatch}: it is another "
+                             "config's search")
+        sources[seed] = checkpoint
+    return sources
 
 
 def _replicate_labels(args: argparse.Namespace) -> list[str]:

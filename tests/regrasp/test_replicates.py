@@ -27,6 +27,13 @@ def _evals(root, label, combined, novel=True):
     return folders
 
 
+def _replaced(path, old, new):
+    """A copy of the config ``path`` with ``old`` replaced by ``new``."""
+    copy = path.with_name(f"replaced-{path.name}")
+    copy.write_text(path.read_text().replace(old, new))
+    return copy
+
+
 def _welch_p(a, b):
     """Welch's two-sided p-value by the textbook formula (Welch-Satterthwaite df)."""
     va, vb = np.var(a, ddof=1) / len(a), np.var(b, ddof=1) / len(b)
@@ -193,6 +200,32 @@ def test_replicate_teacher_trains_each_seed_as_train_does_and_a_rerun_resumes(tm
     with pytest.raises(SystemExit, match=r"seed-0/cylinder.pt was trained with updates 1 \(the "
                                          r"config's: 2\): give this config another --out"):
         main(["regrasp", "--config", str(longer), *cmd[3:]])
+    # --from: seed 1's finished search goes on to 2 updates, as a 2-update training gives
+    source = (out / "seed-1" / "cylinder.pt").read_bytes()
+    go_on = ["regrasp", "--config", str(longer), *cmd[3:-7], "--seeds", "1", "--grasps", "2",
+             "--from", str(out)]
+    assert main([*go_on, "--out", str(tmp_path / "more")]) == 0
+    printed = capsys.readouterr().out  # one update spent, not two
+    assert "seed 1: continuing" in printed and "update 1/2" not in printed
+    assert "cylinder: update 2/2" in printed
+    assert main(["regrasp", "--config", str(longer), "train", "--object", "cylinder", "--data",
+                 str(data), "--seed", "1", "--out", str(tmp_path / "two")]) == 0
+    went_on, straight = (torch.load(f / "cylinder.pt", weights_only=True)
+                         for f in (tmp_path / "more" / "seed-1", tmp_path / "two"))
+    assert went_on["curve"] == straight["curve"] and len(straight["curve"]) == 2
+    assert went_on["curve"][0] == files[1]["curve"][0]
+    np.testing.assert_array_equal(went_on["mean"].numpy(), straight["mean"].numpy())
+    assert (out / "seed-1" / "cylinder.pt").read_bytes() == source
+    refusals = {
+        r"holds 1 REPS updates and the run 1: give --updates more than 1": [*cmd[:3], *go_on[3:]],
+        r"seed-1 holds no finished cylinder search": [*go_on[:-2], "--from", str(tmp_path)],
+        r"seed-1/cylinder.pt was trained with samples_per_update 4 \(the config's: 5\)": [
+            "regrasp", "--config", str(_replaced(longer, "samples_per_update: 4",
+                                                 "samples_per_update: 5")), *go_on[3:]]}
+    for message, args in refusals.items():
+        with pytest.raises(SystemExit, match=f"--from: .*{message}"):
+            main([*args, "--out", str(tmp_path / "refused")])
+    assert not (tmp_path / "refused").exists()
     with pytest.raises(SystemExit, match=r"--seeds: \[2, 2\] repeat a seed"):
         main([*cmd[:-5], "--seeds", "2", "2", "--out", str(out)])
     assert not (out / "seed-2").exists()
