@@ -50,6 +50,8 @@ reps:
   # [fingers, wrench]: the policy also reads a whitened PCA (modality_components inputs) of the
   # pooled finger joints and wrist force-torque, still a linear map (docs/regrasp-rounds.md
   # round 24); []: the seed's 5 tactile inputs. distill.modalities does the same for the network.
+  # With reuse: 3 and 20 updates the ball's teacher holds 72.7 % after one regrasp over three
+  # draws, against 72.0 % shipped (10 updates) and 70.6 % shipped at 20 (round 26).
   modalities: []
   modality_components: 5
 # Per object, reps values that differ from the ones above. The ball's search with 200 regrasps
