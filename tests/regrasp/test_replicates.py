@@ -195,8 +195,7 @@ def test_replicate_teacher_trains_each_seed_as_train_does_and_a_rerun_resumes(tm
     assert "seed 0: kept" in printed and "seed 1: kept" in printed and "training" not in printed
     assert stamps == [(out / f"seed-{s}" / "eval" / "grasps" / "cylinder.csv").stat().st_mtime_ns
                       for s in (0, 1)]
-    longer = tmp_path / "longer.yaml"
-    longer.write_text(run_yaml.read_text().replace("updates: 1", "updates: 2"))
+    longer = _replaced(run_yaml, "updates: 1", "updates: 2")
     with pytest.raises(SystemExit, match=r"seed-0/cylinder.pt was trained with updates 1 \(the "
                                          r"config's: 2\): give this config another --out"):
         main(["regrasp", "--config", str(longer), *cmd[3:]])
