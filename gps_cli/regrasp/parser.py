@@ -227,6 +227,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     q.add_argument("--with", dest="with_modalities", nargs="*", default=["fingers", "wrench"],
                    choices=MODALITIES[1:], help="modalities beside the tactile features in "
                    "--ceiling's second row (default: fingers wrench)")
+    q.add_argument("--hold-map", type=int, default=0, metavar="ROUNDS",
+                   help="fit the linear policy to the hold, error known: ROUNDS trust-region "
+                        "steps from the least-squares map on the first half's failed grasps, "
+                        "each scored on the second half's in the simulator")
+    q.add_argument("--radius", type=float, default=0.5,
+                   help="--hold-map's step: RMS change of the adjustments, cm and tens of "
+                        "degrees (default 0.5)")
     q.add_argument("--policies", type=Path, nargs="+", default=[], metavar="FILE",
                    help="trained policy files (`train`'s OBJECT.pt): the R² of each mean map's "
                         "adjustment against the failed grasps' exact undo, beside the "

@@ -17,6 +17,8 @@ from regrasp.predictor import pooled
 from regrasp.probe import (
     ORACLE_SUBSETS,
     error_r2,
+    hold_optimal_policy,
+    hold_surrogate,
     least_squares_policy,
     nonlinear_readout,
     partial_undo,
@@ -34,7 +36,7 @@ def probe(args: argparse.Namespace, config: RegraspConfig) -> int:
         _probe_start(config, args.object, data, args.start)
     if args.policies:
         _probe_policies(args.policies, config, data)
-    if not (args.components or args.simulate or args.oracle or args.ceiling):
+    if not (args.components or args.simulate or args.oracle or args.ceiling or args.hold_map):
         return 0
     reps = config.reps_for(args.object)
     model = fitted_model([data_dir], config, data_dir, reps.modalities, reps.modality_components)
@@ -73,6 +75,8 @@ def probe(args: argparse.Namespace, config: RegraspConfig) -> int:
                 print(f"| {label} | {100 * np.mean([r.held for r in results]):.0f} % |")
     if args.ceiling:
         _probe_ceiling(args, config, model, data, failed, phi[:, :model.tactile_components])
+    if args.hold_map:
+        _probe_hold_map(args, config, model, data, model.policy_inputs(phi, reps.components))
     return 0
 
 
@@ -144,3 +148,45 @@ def _probe_ceiling(args: argparse.Namespace, config: RegraspConfig, model: Grasp
             results = runner.run(compose_adjustment(offsets[:n], pred[:n]), "always")
             print(f"| {label} | " + " | ".join(f"{v:.2f}" for v in r2_score(pred, offsets))
                   + f" | {100 * np.mean([r.held for r in results]):.0f} % |", flush=True)
+
+
+def _probe_hold_map(args: argparse.Namespace, config: RegraspConfig, model: GraspModel,
+                    data: GraspDataset, u: np.ndarray) -> None:
+    """Fit the linear map to the hold (:func:`hold_optimal_policy`), ``args.hold_map`` rounds.
+
+    The map is fitted on the failed grasps of the data set's first half and scored, in the
+    simulator, on those of its second half. It starts at the least-squares map; each round
+    refits the hold surrogate on the data set and every regrasp of the fitted half so far,
+    then takes one trust-region step of ``args.radius``.
+    """
+    failed = ~data.success
+    offsets = data.offset[failed]
+    fit_half = np.flatnonzero(failed) < len(failed) // 2
+    base = data.success[len(failed) // 2:].mean()
+    print(f"{args.object}: the linear map of {u.shape[1]} inputs fitted to the hold on the "
+          f"{int(fit_half.sum())} failed grasps of the data set's first half, scored on the "
+          f"{int((~fit_half).sum())} of its second, always shaken; 83 % after one regrasp there "
+          f"needs {100 * (0.83 - base) / (1 - base):.0f} % of them held (before the predictor's "
+          "misses)")
+    print("| map | surrogate's hold, fitted half | held, fitted half | held, scored half |\n"
+          "|---|---|---|---|")
+    grasps, held = data.offset, data.success.astype(int)
+    W = least_squares_policy(u[fit_half], offsets[fit_half])
+    with GraspRunner(config.episode_for(args.object), {"own": model}, "own",
+                     args.workers) as runner:
+        def regrasp(W: np.ndarray, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+            at = compose_adjustment(offsets[rows], u[rows] @ W.T)
+            return at, np.array([r.held for r in runner.run(at, "always")], dtype=int)
+
+        label, predicted = "least squares (error known)", "–"
+        for step in range(args.hold_map + 1):
+            if step:
+                hold = hold_surrogate(grasps, held, seed=config.seed)
+                W, mean_hold = hold_optimal_policy(u[fit_half], offsets[fit_half], hold, W,
+                                                   args.radius)
+                label, predicted = f"hold, round {step}", f"{100 * mean_hold:.1f} %"
+            at, fitted = regrasp(W, fit_half)
+            scored = regrasp(W, ~fit_half)[1]
+            print(f"| {label} | {predicted} | {100 * fitted.mean():.1f} % | "
+                  f"{100 * scored.mean():.1f} % |", flush=True)
+            grasps, held = np.vstack([grasps, at]), np.concatenate([held, fitted])

@@ -1,17 +1,22 @@
 import numpy as np
 import pytest
 import yaml
+from sklearn.linear_model import LogisticRegression
 from test_combined import _CFG, _write
 from test_predictor import _synthetic
 
-from envs.regrasp_world import compose_adjustment
+from envs.regrasp_world import compose_adjustment, hand_position_error
 from gps_cli.main import main
 from regrasp.config import RegraspConfig
 from regrasp.model import GraspModel
 from regrasp.policy import LinearRegraspPolicy
 from regrasp.probe import (
     ORACLE_SUBSETS,
+    STEP_UNITS,
     error_r2,
+    hold_features,
+    hold_optimal_policy,
+    hold_surrogate,
     least_squares_policy,
     nonlinear_readout,
     partial_undo,
@@ -123,3 +128,47 @@ def test_probe_reads_the_policy_inputs_reps_modalities_add(tmp_path, capsys):
 
     assert z_r2({}) < 0.2
     assert z_r2({"modalities": ["wrench"], "modality_components": 2}) > 0.8
+
+
+_NOISE = [0.01] * 3 + [0.17, 0.17, 1.0]
+
+
+def test_hold_surrogate_draws_a_hold_that_peaks_at_the_nominal_grasp():
+    """A known P(held | grasp): falling with the hand-frame x, y error, and periodic in the
+    yaw every 90° (a square box). The quadratic surrogate follows it from 600 grasps; a
+    linear log-odds of the same features cannot draw the peak."""
+    def truth(o):
+        e = hand_position_error(o)
+        return 1 / (1 + np.exp(-(2.0 - (e[:, 0]**2 + e[:, 1]**2) / 0.01**2
+                                 + 1.5 * np.cos(4 * o[:, 5]))))
+
+    rng = np.random.default_rng(6)
+    grasps = rng.normal(0.0, _NOISE, (600, 6))
+    held = rng.random(600) < truth(grasps)
+    fresh = rng.normal(0.0, _NOISE, (500, 6))
+    assert np.mean(np.abs(hold_surrogate(grasps, held)(fresh) - truth(fresh))) < 0.12  # 0.088
+    linear = LogisticRegression().fit(hold_features(grasps), held)
+    assert np.mean(np.abs(linear.predict_proba(hold_features(fresh))[:, 1] - truth(fresh))) > 0.2
+
+
+def test_hold_optimal_policy_undoes_a_readable_error_and_keeps_to_its_trust_region():
+    """Inputs that read the hand-frame position error exactly: the map that maximises a hold
+    peaked at the nominal grasp is the exact undo (the identity on x, y, z, in the hand frame
+    compose_adjustment acts in), found from halfway; a small radius bounds the step."""
+    rng = np.random.default_rng(7)
+    grasps = rng.normal(0.0, _NOISE, (200, 6))
+    inputs = undo_adjustment(grasps)[:, :3] / 0.01
+
+    def hold(o):
+        return np.exp(-np.sum(hand_position_error(o)**2, axis=1) / (2 * 0.005**2))
+
+    undo = np.zeros((6, 3))
+    undo[:3] = 0.01 * np.eye(3)
+    W, mean_hold = hold_optimal_policy(inputs, grasps, hold, 0.5 * undo, radius=10.0)
+    np.testing.assert_allclose(W, undo, atol=2e-4)
+    assert mean_hold > 0.99
+    start_hold = hold(compose_adjustment(grasps, inputs @ (0.5 * undo).T)).mean()  # 0.34
+    W, mean_hold = hold_optimal_policy(inputs, grasps, hold, 0.5 * undo, radius=0.2)
+    step = (inputs @ (W - 0.5 * undo).T) * STEP_UNITS
+    assert np.sqrt(np.mean(np.sum(step**2, axis=1))) <= 0.2 + 1e-6
+    assert start_hold + 0.1 < mean_hold < 0.99
