@@ -18,10 +18,11 @@ grasp is known, so these checks bound what REPS can reach with a given feature s
   5-input map the seed fixes;
 - :func:`hold_surrogate` and :func:`hold_optimal_policy`: the linear map of the seed's form
   fitted to the **hold** rather than to the undo (``gps regrasp probe --hold-map R``). The
-  least-squares map spends its fit on errors that fail no grasp and shrinks corrections a
-  saturated feature cannot size; this one maximises a model of P(held | grasp) fitted on the
-  data set and on its own simulated regrasps, one trust-region step per round, so it bounds
-  what REPS's search over the same 30 weights can reach with the error known.
+  least-squares map weighs every error alike, whether or not it fails grasps, and shrinks
+  the corrections a saturated feature cannot size. This one maximises a model of
+  P(held | grasp) fitted on the data set and on its own simulated regrasps, one trust-region
+  step per round: with the error known, an estimate of the best that a search over the same
+  30 weights (REPS's) can reach.
 """
 
 from __future__ import annotations
