@@ -159,9 +159,15 @@ def _probe_hold_map(args: argparse.Namespace, config: RegraspConfig, model: Gras
     refits the hold surrogate on the data set and every regrasp of the fitted half so far,
     then takes one trust-region step of ``args.radius``.
     """
+    if args.radius <= 0:
+        raise SystemExit(f"--radius: must be > 0, got {args.radius}")
     failed = ~data.success
     offsets = data.offset[failed]
     fit_half = np.flatnonzero(failed) < len(failed) // 2
+    if fit_half.sum() < u.shape[1] or fit_half.all():
+        raise SystemExit(f"--hold-map: {args.data or args.object} has {int(fit_half.sum())} and "
+                         f"{int((~fit_half).sum())} failed grasps in its halves; the fit needs "
+                         f"at least {u.shape[1]} and the score one")
     base = data.success[len(failed) // 2:].mean()
     print(f"{args.object}: the linear map of {u.shape[1]} inputs fitted to the hold on the "
           f"{int(fit_half.sum())} failed grasps of the data set's first half, scored on the "

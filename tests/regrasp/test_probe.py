@@ -172,3 +172,21 @@ def test_hold_optimal_policy_undoes_a_readable_error_and_keeps_to_its_trust_regi
     step = (inputs @ (W - 0.5 * undo).T) * STEP_UNITS
     assert np.sqrt(np.mean(np.sum(step**2, axis=1))) <= 0.2 + 1e-6
     assert start_hold + 0.1 < mean_hold < 0.99
+
+
+def test_probe_hold_map_refuses_a_bad_radius_and_a_half_without_failed_grasps(tmp_path):
+    """Both refusals come before any grasp is simulated, each naming what is wrong."""
+    data = _synthetic(n=60, seed=2)
+    success = data.success.copy()
+    success[30:] = True  # the scored half has no failed grasp
+    _write(tmp_path / "cylinder", data._replace(success=success))
+    cfg = tmp_path / "cfg.yaml"
+    cfg.write_text(yaml.safe_dump({"features": {"atoms": 20, "ksvd_iterations": 3,
+                                                "training_patches": 2000}}))
+    probe = ["regrasp", "--config", str(cfg), "probe", "--object", "cylinder", "--data",
+             str(tmp_path / "cylinder"), "--components", "--hold-map", "1"]
+    with pytest.raises(SystemExit, match="--radius: must be > 0, got 0.0"):
+        main([*probe, "--radius", "0"])
+    with pytest.raises(SystemExit, match=r"failed grasps in its halves; the fit needs at least "
+                                         r"5 and the score one"):
+        main(probe)
