@@ -30,6 +30,8 @@ from regrasp.train import fitted_model, load_trained
 
 def probe(args: argparse.Namespace, config: RegraspConfig) -> int:
     """``gps regrasp probe --object NAME``: the R² table and the runs its options ask for."""
+    if args.hold_map and args.radius <= 0:
+        raise SystemExit(f"--radius: must be > 0, got {args.radius}")
     data_dir = data_folder(args.data, args.object)
     data = load_dataset(data_dir)
     if args.start:
@@ -159,16 +161,15 @@ def _probe_hold_map(args: argparse.Namespace, config: RegraspConfig, model: Gras
     refits the hold surrogate on the data set and every regrasp of the fitted half so far,
     then takes one trust-region step of ``args.radius``.
     """
-    if args.radius <= 0:
-        raise SystemExit(f"--radius: must be > 0, got {args.radius}")
     failed = ~data.success
     offsets = data.offset[failed]
-    fit_half = np.flatnonzero(failed) < len(failed) // 2
+    half = len(failed) // 2
+    fit_half = np.flatnonzero(failed) < half
     if fit_half.sum() < u.shape[1] or fit_half.all():
         raise SystemExit(f"--hold-map: {args.data or args.object} has {int(fit_half.sum())} and "
                          f"{int((~fit_half).sum())} failed grasps in its halves; the fit needs "
                          f"at least {u.shape[1]} and the score one")
-    base = data.success[len(failed) // 2:].mean()
+    base = data.success[half:].mean()
     print(f"{args.object}: the linear map of {u.shape[1]} inputs fitted to the hold on the "
           f"{int(fit_half.sum())} failed grasps of the data set's first half, scored on the "
           f"{int((~fit_half).sum())} of its second, always shaken; 83 % after one regrasp there "

@@ -25,6 +25,9 @@ from regrasp.probe import (
 )
 from regrasp.train import TrainedObject, save_trained
 
+_SMALL = {"features": {"atoms": 20, "ksvd_iterations": 3, "training_patches": 2000}}
+"""A feature config small enough for the synthetic data sets' CLI runs."""
+
 
 def test_undo_adjustment_returns_every_grasp_to_nominal():
     offsets = np.random.default_rng(0).normal(0.0, [0.01] * 3 + [0.17, 0.17, 1.0], (50, 6))
@@ -87,8 +90,7 @@ def test_probe_policies_scores_each_mean_map_against_the_least_squares_one(tmp_p
         save_trained(TrainedObject("cylinder", model, policy, [], 0.0), tmp_path / f"{name}.pt",
                      config)
     cfg = tmp_path / "cfg.yaml"
-    cfg.write_text(yaml.safe_dump({"features": {"atoms": 20, "ksvd_iterations": 3,
-                                                "training_patches": 2000}}))
+    cfg.write_text(yaml.safe_dump(_SMALL))
     probe = ["regrasp", "--config", str(cfg), "probe", "--object", "cylinder", "--data",
              str(tmp_path / "cylinder"), "--components", "--policies"]
     assert main([*probe, str(tmp_path / "ls.pt"), str(tmp_path / "zero.pt")]) == 0
@@ -116,11 +118,10 @@ def test_probe_reads_the_policy_inputs_reps_modalities_add(tmp_path, capsys):
     wrench[..., 2] += 100.0 * offsets[:, 2, None].astype(np.float32)
     data = data._replace(offset=offsets, wrench=wrench)
     _write(tmp_path / "cylinder", data)
-    base = {"features": {"atoms": 20, "ksvd_iterations": 3, "training_patches": 2000}}
 
     def z_r2(reps):
         cfg = tmp_path / "cfg.yaml"
-        cfg.write_text(yaml.safe_dump({**base, "reps": reps}))
+        cfg.write_text(yaml.safe_dump({**_SMALL, "reps": reps}))
         assert main(["regrasp", "--config", str(cfg), "probe", "--object", "cylinder",
                      "--data", str(tmp_path / "cylinder"), "--components", "5"]) == 0
         (line,) = [ln for ln in capsys.readouterr().out.splitlines() if ln.startswith("| 5 |")]
@@ -181,8 +182,7 @@ def test_probe_hold_map_refuses_a_bad_radius_and_a_half_without_failed_grasps(tm
     success[30:] = True  # the scored half has no failed grasp
     _write(tmp_path / "cylinder", data._replace(success=success))
     cfg = tmp_path / "cfg.yaml"
-    cfg.write_text(yaml.safe_dump({"features": {"atoms": 20, "ksvd_iterations": 3,
-                                                "training_patches": 2000}}))
+    cfg.write_text(yaml.safe_dump(_SMALL))
     probe = ["regrasp", "--config", str(cfg), "probe", "--object", "cylinder", "--data",
              str(tmp_path / "cylinder"), "--components", "--hold-map", "1"]
     with pytest.raises(SystemExit, match="--radius: must be > 0, got 0.0"):
