@@ -150,13 +150,19 @@ class CNNPolicy(nn.Module):
 
     def set_state_normalization(self, mean: torch.Tensor, std: torch.Tensor,
                                 min_std: float = 1e-3) -> None:
-        """Freeze the state normalisation to ``mean`` (dS,) and ``max(std, min_std)`` (dS,)."""
+        """Freeze the state normalisation to ``mean`` (dS,) and ``std`` (dS,).
+
+        An entry whose ``std`` is below ``min_std`` (constant in the data, e.g. the posture's
+        height when every training object has the same) gets std = ∞: it normalises to 0
+        whatever its value, as it did in training, instead of being amplified by
+        ``1/min_std`` when it changes at test time.
+        """
         dS = self.config.state_dim
         if tuple(mean.shape) != (dS,) or tuple(std.shape) != (dS,):
             raise ValueError(f"mean and std must have shape ({dS},), got "
                              f"{tuple(mean.shape)} and {tuple(std.shape)}")
         self.state_mean.copy_(mean)
-        self.state_std.copy_(std.clamp_min(min_std))
+        self.state_std.copy_(torch.where(std < min_std, torch.inf, std))
 
     def feature_points(self, image: torch.Tensor) -> torch.Tensor:
         """Spatial-softmax feature points (B, 2·filters) in [-1, 1] of ``image`` (B, 3, H, W).

@@ -81,7 +81,10 @@ class TorchPolicyOptConfig:
     excluded_obs_indices: tuple[int, ...] = ()
     """Observation entries left unnormalised (e.g. image pixels)."""
     min_std: float = 1e-3
-    """Floor of the frozen normalisation's standard deviation."""
+    """Observation entries whose standard deviation in the first S-step is below this are
+    constant to the network: they normalise to 0 whatever their value (std = ∞). A floor
+    would instead amplify a test-time change the network never saw by ``1/min_std`` (e.g. the
+    posture's height for an object lower than every training object)."""
     seed: int = 0
     """Seed of the network initialisation and the batch order."""
     progress: bool = False
@@ -316,7 +319,8 @@ class TorchPolicyOpt:
         some inputs in their own units); otherwise the policy normalises before the network.
         """
         mean = flat_obs.mean(axis=0)
-        std = np.maximum(flat_obs.std(axis=0), self.config.min_std)
+        std = flat_obs.std(axis=0)
+        std[std < self.config.min_std] = np.inf  # constant in training: no say at test time
         excluded = list(self.config.excluded_obs_indices)
         mean[excluded], std[excluded] = 0.0, 1.0
         own = getattr(self._policy.network, "set_input_normalization", None)

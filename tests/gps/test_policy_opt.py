@@ -51,15 +51,19 @@ def test_precision_weights_the_loss():
     np.testing.assert_allclose(opt.policy.mean(obs).mean(axis=(0, 1)), [1.0, -1.0], atol=0.2)
 
 
-def test_normalisation_frozen_floored_and_excluded():
+def test_normalisation_frozen_constant_ignored_and_excluded():
     rng = np.random.default_rng(2)
     obs, mu = _data(rng)
-    obs[..., 2] = 7.0  # constant entry: std floored
+    obs[..., 2] = 7.0  # constant in training: its test-time value must not matter
     opt = _opt(iterations=5, excluded_obs_indices=(1,))
     opt.update(obs, mu, np.broadcast_to(np.eye(dU), (N, T, dU, dU)), np.ones((N, T)))
     mean, std = opt.policy.obs_mean.copy(), opt.policy.obs_std.copy()
     assert mean[1] == 0.0 and std[1] == 1.0
-    assert std[2] == pytest.approx(1e-3)
+    moved = obs.copy()
+    moved[..., 2] = 7.005  # 5 units of a 1e-3 floor
+    np.testing.assert_array_equal(opt.policy.mean(moved), opt.policy.mean(obs))
+    moved[..., 0] += 0.5  # a column that varied in training still acts
+    assert not np.allclose(opt.policy.mean(moved), opt.policy.mean(obs))
     opt.update(obs * 3, mu, np.broadcast_to(np.eye(dU), (N, T, dU, dU)), np.ones((N, T)))
     np.testing.assert_array_equal(opt.policy.obs_mean, mean)
 

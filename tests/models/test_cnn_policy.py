@@ -80,6 +80,21 @@ def test_state_normalization_is_applied_and_saved():
     torch.testing.assert_close(restored(image, state), expected)
 
 
+def test_state_constant_in_the_data_has_no_effect():
+    """A column that never varied (the posture's height over same-sized training objects)
+    must not reach the layers amplified when it changes (a lower object at test time)."""
+    policy = make_policy()
+    image, state = random_batch(2)
+    std = torch.rand(41) + 0.5
+    std[34] = 0.0
+    policy.set_state_normalization(torch.zeros(41), std)
+    lower = state.clone()
+    lower[:, 34] -= 0.005
+    torch.testing.assert_close(policy(image, lower), policy(image, state), rtol=0, atol=0)
+    lower[:, 33] -= 0.005
+    assert not torch.equal(policy(image, lower), policy(image, state))
+
+
 def test_images_to_tensor_converts_camera_frames():
     frames = np.random.default_rng(0).integers(0, 256, size=(2, 8, 6, 3), dtype=np.uint8)
     t = images_to_tensor(frames)
