@@ -1,7 +1,7 @@
 """The regressor's simulated data set (Beltran-Hernandez et al. §III-B): image -> gripper, object.
 
 Each sample is one camera frame of the grasping world with a primitive shape (cylinder, cube or
-sphere) at a random table pose and the arm in a random configuration whose gripper is in view,
+sphere), or optionally a random compound shape (:mod:`envs.random_shapes`), at a random table pose and the arm in a random configuration whose gripper is in view,
 labelled with ``[gripper 3 points (9), object 3 points (9)]`` in metres: the gripper's points
 are ``world.eef_points()``, the object's are its grasp posture (``world.target_points``, i.e.
 :func:`envs.grasp_posture.grasp_posture`), the encodings the policy's state uses.
@@ -34,6 +34,7 @@ from tqdm import tqdm
 from envs.cache import cache_dir
 from envs.config import CameraConfig, ConditionConfig, WorldConfig
 from envs.grasp_posture import NOMINAL_GRIP_YAW
+from envs.random_shapes import SHAPES_VERSION, random_shapes
 from envs.world import GraspWorld
 from gps.utils.io import atomic_write_bytes
 from gps.utils.keys import content_key
@@ -84,6 +85,12 @@ class DistanceDataConfig:
     (domain randomisation, Tobin et al., IROS 2017), so that the regressor finds the object
     by its shape and contrast rather than by the three training colours, which the unseen
     objects do not share."""
+    random_shapes: int = 0
+    """Random compound shapes (:mod:`envs.random_shapes`, seeded by ``seed``) added to the
+    objects; 0: the ``objects`` alone."""
+    random_shape_share: float = 0.5
+    """With ``random_shapes``: share of the images that show one of them (uniformly), the rest
+    showing the ``objects``."""
 
     def __post_init__(self) -> None:
         if self.images < 1 or self.chunk_size < 1:
@@ -95,6 +102,9 @@ class DistanceDataConfig:
         if not 0.2 <= low <= high <= 3.0:
             raise ValueError(f"object_scale must be 0.2 <= low <= high <= 3, got "
                              f"{self.object_scale}")
+        if self.random_shapes < 0 or not 0.0 <= self.random_shape_share <= 1.0:
+            raise ValueError(f"random_shapes must be >= 0 and random_shape_share in [0, 1], "
+                             f"got {self.random_shapes} and {self.random_shape_share}")
         if self.object_colors not in ("own", "random"):
             raise ValueError(f"object_colors must be 'own' or 'random', got "
                              f"{self.object_colors!r}")
@@ -103,6 +113,11 @@ class DistanceDataConfig:
     def chunks(self) -> int:
         """Number of chunk files."""
         return -(-self.images // self.chunk_size)
+
+    @property
+    def pool(self) -> tuple[str, ...]:
+        """Every object an image may show: ``objects``, then the random shapes' URDF paths."""
+        return self.objects + random_shapes(self.random_shapes, self.seed)
 
     def world_config(self) -> WorldConfig:
         """The world whose camera renders the images."""
@@ -119,19 +134,19 @@ class DistanceDataset(NamedTuple):
     joints: np.ndarray
     """(N, 7) right-arm joint angles of each image, radians."""
     objects: np.ndarray
-    """(N,) int index into ``DistanceDataConfig.objects``."""
+    """(N,) int index into ``DistanceDataConfig.pool`` (the objects, then the random shapes)."""
     poses: np.ndarray
     """(N, 3) object pose (x, y, yaw), metres and radians."""
 
 
 def make_world(config: DistanceDataConfig) -> GraspWorld:
-    """A world with one condition per object of ``config`` (condition ``k`` holds object ``k``)."""
-    return GraspWorld(config.world_config(), [ConditionConfig(name) for name in config.objects])
+    """A world with one condition per object of ``config.pool`` (condition ``k`` holds object ``k``)."""
+    return GraspWorld(config.world_config(), [ConditionConfig(name) for name in config.pool])
 
 
 def dataset_key(config: DistanceDataConfig) -> str:
     """Hash (16 hex digits) of every parameter of ``config`` and of its world config."""
-    return content_key({"version": _VERSION, "data": asdict(config),
+    return content_key({"version": _VERSION, "shapes": SHAPES_VERSION, "data": asdict(config),
                         "world": repr(config.world_config())})
 
 
@@ -190,14 +205,17 @@ def _generate_chunk(config: DistanceDataConfig, index: int, bar: tqdm) -> Distan
         out = DistanceDataset(np.zeros((n, height, width, 3), np.uint8), np.zeros((n, 18)),
                               np.zeros((n, 7)), np.zeros(n, np.int64), np.zeros((n, 3)))
         for k in range(n):
-            obj = int(rng.integers(len(config.objects)))
+            if config.random_shapes and rng.random() < config.random_shape_share:
+                obj = len(config.objects) + int(rng.integers(config.random_shapes))
+            else:
+                obj = int(rng.integers(len(config.objects)))
             xy = np.asarray(config.object_center) + rng.uniform(-1, 1, 2) * config.object_spread
             yaw = float(rng.uniform(-math.pi, math.pi))
             size = None
             if config.object_scale[0] < config.object_scale[1]:
                 scale = round(round(float(rng.uniform(*config.object_scale)) / 0.05) * 0.05, 2)
                 size = world.config.object_size * scale
-            world.set_condition(obj, ConditionConfig(config.objects[obj],
+            world.set_condition(obj, ConditionConfig(config.pool[obj],
                                                      position=(float(xy[0]), float(xy[1])),
                                                      yaw=yaw, size=size))
             world.reset(obj)

@@ -155,6 +155,9 @@ class PolicyConfig:
     pretrain_object_scale: tuple[float, float] = (1.0, 1.0)
     """Range of the random size factor of the objects in the regressor's images
     (``DistanceDataConfig.object_scale``); (1, 1): the world's size."""
+    pretrain_random_shapes: int = 0
+    """Random compound shapes added to the regressor's images, half of which show one of them
+    (``DistanceDataConfig.random_shapes``); 0: the training objects alone."""
     pretrain_seed: int | None = None
     """Seed of the regressor's data set and training; None: the run's seed. A comparison of
     algorithms over several seeds sets it, so that every run starts from one regressor and
@@ -254,7 +257,8 @@ class RunConfig:
         seed = self.seed if p.pretrain_seed is None else p.pretrain_seed
         data = DistanceDataConfig(images=p.pretrain_images, camera=self.world.camera,
                                   seed=seed, object_colors=p.pretrain_object_colors,
-                                  object_scale=p.pretrain_object_scale)
+                                  object_scale=p.pretrain_object_scale,
+                                  random_shapes=p.pretrain_random_shapes)
         return data, p.pretrain_epochs, seed, p.pretrain_targets
 
     @property

@@ -119,3 +119,26 @@ def test_object_sizes_follow_the_scale_range(tmp_path):
     assert scales.min() >= 0.7 - 1e-9 and scales.max() <= 1.3 + 1e-9
     assert scales.max() - scales.min() > 0.2
     np.testing.assert_allclose(scales, np.round(scales / 0.05) * 0.05, atol=1e-9)
+
+
+def test_random_shapes_join_the_images_with_their_postures(tmp_path, monkeypatch):
+    """With random shapes, the chosen share of images shows them, each labelled with the
+    planner's posture of the shape (as any user URDF's)."""
+    monkeypatch.setenv("GPS_GRASP_CACHE", str(tmp_path))
+    config = DistanceDataConfig(images=8, chunk_size=8, camera=CAMERA, seed=5,
+                                random_shapes=3, random_shape_share=1.0)
+    assert config.pool[:3] == config.objects and len(config.pool) == 6
+    data = generate_distance_dataset(config, root=tmp_path, progress=False)
+    assert np.all(data.objects >= 3)
+    world = make_world(config)
+    try:
+        for i in range(8):
+            obj = world.conditions[data.objects[i]].obj
+            x, y, yaw = data.poses[i]
+            posture = grasp_posture(np.array([x, y]), yaw, 2.0 * float(obj.half_extents[2]),
+                                    obj.primitive, world.config.table_top)
+            np.testing.assert_allclose(data.labels[i, 9:], posture, atol=1e-12)
+    finally:
+        world.close()
+    with pytest.raises(ValueError, match="random_shape"):
+        DistanceDataConfig(random_shapes=2, random_shape_share=1.5)
