@@ -155,9 +155,10 @@ class PolicyConfig:
     pretrain_object_scale: tuple[float, float] = (1.0, 1.0)
     """Range of the random size factor of the objects in the regressor's images
     (``DistanceDataConfig.object_scale``); (1, 1): the world's size."""
-    pretrain_random_shapes: int = 0
+    pretrain_random_shapes: int = 24
     """Random compound shapes added to the regressor's images, half of which show one of them
-    (``DistanceDataConfig.random_shapes``); 0: the training objects alone."""
+    (``DistanceDataConfig.random_shapes``), so that the object estimate holds for shapes the
+    primitives do not teach (a lower or irregular object); 0: the three primitives alone."""
     pretrain_seed: int | None = None
     """Seed of the regressor's data set and training; None: the run's seed. A comparison of
     algorithms over several seeds sets it, so that every run starts from one regressor and
