@@ -1,9 +1,10 @@
 """The regressor's simulated data set (Beltran-Hernandez et al. §III-B): image -> gripper, object.
 
 Each sample is one camera frame of the grasping world with a primitive shape (cylinder, cube or
-sphere), or optionally a random compound shape (:mod:`envs.random_shapes`), at a random table pose and the arm in a random configuration whose gripper is in view,
-labelled with ``[gripper 3 points (9), object 3 points (9)]`` in metres: the gripper's points
-are ``world.eef_points()``, the object's are its grasp posture (``world.target_points``, i.e.
+sphere), or a random compound shape (:mod:`envs.random_shapes`), at a random table pose and
+the arm in a random configuration whose gripper is in view, labelled with ``[gripper 3
+points (9), object 3 points (9)]`` in metres: the gripper's points are
+``world.eef_points()``, the object's are its grasp posture (``world.target_points``, i.e.
 :func:`envs.grasp_posture.grasp_posture`), the encodings the policy's state uses.
 
 Arm configurations: a gripper target is drawn in a box above the table spanning the start
@@ -140,7 +141,7 @@ class DistanceDataset(NamedTuple):
 
 
 def make_world(config: DistanceDataConfig) -> GraspWorld:
-    """A world with one condition per object of ``config.pool`` (condition ``k`` holds object ``k``)."""
+    """A world with one condition per object of ``config.pool`` (condition ``k`` holds the k-th)."""
     return GraspWorld(config.world_config(), [ConditionConfig(name) for name in config.pool])
 
 
