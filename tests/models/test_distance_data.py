@@ -34,10 +34,11 @@ def test_shapes_and_ranges(dataset):
     assert dataset.labels[:, 2:9:3].min() > CONFIG.world_config().table_top
 
 
-def test_labels_are_the_worlds_gripper_and_grasp_points(dataset):
-    world = make_world(CONFIG)
+def assert_labels_are_the_worlds(config, dataset, indices):
+    """Samples ``indices`` are labelled with the world's gripper points and grasp posture."""
+    world = make_world(config)
     try:
-        for i in (0, 9, 15):
+        for i in indices:
             world.robot.reset_joints(dataset.joints[i])
             np.testing.assert_allclose(dataset.labels[i, :9], world.eef_points(), atol=1e-12)
             obj = world.conditions[dataset.objects[i]].obj
@@ -47,6 +48,10 @@ def test_labels_are_the_worlds_gripper_and_grasp_points(dataset):
             np.testing.assert_allclose(dataset.labels[i, 9:], posture, atol=1e-12)
     finally:
         world.close()
+
+
+def test_labels_are_the_worlds_gripper_and_grasp_points(dataset):
+    assert_labels_are_the_worlds(CONFIG, dataset, (0, 9, 15))
 
 
 def test_images_and_objects_vary(dataset):
@@ -130,15 +135,6 @@ def test_random_shapes_join_the_images_with_their_postures(tmp_path, monkeypatch
     assert config.pool[:3] == config.objects and len(config.pool) == 6
     data = generate_distance_dataset(config, root=tmp_path, progress=False)
     assert np.all(data.objects >= 3)
-    world = make_world(config)
-    try:
-        for i in range(8):
-            obj = world.conditions[data.objects[i]].obj
-            x, y, yaw = data.poses[i]
-            posture = grasp_posture(np.array([x, y]), yaw, 2.0 * float(obj.half_extents[2]),
-                                    obj.primitive, world.config.table_top)
-            np.testing.assert_allclose(data.labels[i, 9:], posture, atol=1e-12)
-    finally:
-        world.close()
+    assert_labels_are_the_worlds(config, data, range(8))
     with pytest.raises(ValueError, match="random_shape"):
         DistanceDataConfig(random_shapes=2, random_shape_share=1.5)
