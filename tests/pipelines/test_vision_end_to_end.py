@@ -2,6 +2,11 @@
 
 A real (small) training run: the distance regressor, stage 1, MDGPS with the CNN. Marked
 ``integration``; CI runs it in its second step.
+
+The regressor is the primitives-only one (``pretrain_random_shapes=0``): with the default,
+which also sees random shapes, this one-cylinder run's policy grasps 5 of 6 trials blind as
+well as with its image, so the test could not tell whether the image reaches it. The
+default three-shape policy's drop (``docs/results.md``, Table II) is measured at full size.
 """
 
 import pytest
@@ -16,7 +21,8 @@ SMALL = ["objects=[cylinder]", "placement.region=[0.0, 0.04]",
          "placement.posture_error=[0.0, 0.02]", "placement.posture_error_yaw=0",
          "stage1.iterations=6",
          "stage1.samples_per_iteration=8", "stage2.iterations=2",
-         "stage2.samples_per_iteration=8", "evaluation.trials=2"]
+         "stage2.samples_per_iteration=8", "evaluation.trials=2",
+         "policy.pretrain_random_shapes=0"]
 
 
 def test_policy_trained_under_posture_error_needs_its_image(tmp_path, monkeypatch):
