@@ -10,10 +10,9 @@ outline) and misplaces a lower or irregular object by a centimetre or more.
 
 Each shape is one URDF link of one to three primitives (boxes, cylinders, spheres) of random
 sizes, offsets and yaws, standing on its first part's flat bottom, written once to the disk
-cache. Loaded like any
-URDF object (:mod:`envs.objects`), it is scaled to the world's object size, set down in the
-pose it rests in, and its grasp posture is the planner's top grasp over its bounding box, the
-same rule as for every object brought by a user.
+cache. Loaded like any URDF object (:mod:`envs.objects`), it is scaled to the world's object
+size, set down in the pose it rests in, and its grasp posture is the planner's top grasp over
+its bounding box, the same rule as for every object brought by a user.
 """
 
 from __future__ import annotations
@@ -50,10 +49,11 @@ def random_shape_urdf(rng: np.random.Generator, name: str = "random_shape") -> s
     The first part is a box or an upright cylinder (a flat bottom to stand on); each later
     part is a box, an upright or lying cylinder or a sphere, offset within :data:`_OFFSET` of
     it; the first part stands on the ground, the others just above it (:data:`_LIFT`), each
-    with a random yaw. The first part's footprint and
-    height are uniform in :data:`_FOOTPRINT` and :data:`_HEIGHT`, the later parts' sizes in
-    :data:`_PART_SIZE`. Draws whose centre of mass is not over the first part's footprint
-    (they would tip over) are redrawn.
+    with a random yaw. The first part's footprint and height are uniform in
+    :data:`_FOOTPRINT` and :data:`_HEIGHT`, the later parts' sizes in :data:`_PART_SIZE`.
+    Draws whose parts' volume centre is not over the first part's footprint, which would not
+    stand as solid bodies, are redrawn. The file has no ``<inertial>``, so PyBullet puts the
+    centre of mass at the link origin, the first part's bottom centre, and every shape stands.
     """
     while True:
         parts = [_random_part(rng, first=True)]

@@ -201,6 +201,7 @@ def _generate_chunk(config: DistanceDataConfig, index: int, bar: tqdm) -> Distan
     rng = np.random.default_rng([config.seed, index])
     n = _chunk_length(config, index)
     world = make_world(config)
+    pool = config.pool
     try:
         height, width = config.camera.height, config.camera.width
         out = DistanceDataset(np.zeros((n, height, width, 3), np.uint8), np.zeros((n, 18)),
@@ -216,7 +217,7 @@ def _generate_chunk(config: DistanceDataConfig, index: int, bar: tqdm) -> Distan
             if config.object_scale[0] < config.object_scale[1]:
                 scale = round(round(float(rng.uniform(*config.object_scale)) / 0.05) * 0.05, 2)
                 size = world.config.object_size * scale
-            world.set_condition(obj, ConditionConfig(config.pool[obj],
+            world.set_condition(obj, ConditionConfig(pool[obj],
                                                      position=(float(xy[0]), float(xy[1])),
                                                      yaw=yaw, size=size))
             world.reset(obj)
