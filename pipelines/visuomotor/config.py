@@ -170,6 +170,13 @@ class PolicyConfig:
                 raise ValueError(f"policy.{name} must be >= 1, got {getattr(self, name)}")
         if not self.learning_rate > 0:
             raise ValueError(f"policy.learning_rate must be > 0, got {self.learning_rate}")
+        if self.pretrain_random_shapes < 0:
+            raise ValueError(f"policy.pretrain_random_shapes must be >= 0, got "
+                             f"{self.pretrain_random_shapes}")
+        low, high = self.pretrain_object_scale
+        if not 0.2 <= low <= high <= 3.0:
+            raise ValueError(f"policy.pretrain_object_scale must be 0.2 <= low <= high <= 3, "
+                             f"got {self.pretrain_object_scale}")
 
 
 @dataclass(frozen=True)

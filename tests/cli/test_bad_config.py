@@ -29,6 +29,8 @@ def test_unknown_key_and_bad_override(refused):
     ("world.object_mass=-1", "world.object_mass must be positive"),
     ("policy.learning_rate=.nan", "'policy.learning_rate'"),
     ("policy.learning_rate=0", "policy.learning_rate must be > 0"),
+    ("policy.pretrain_random_shapes=-1", "policy.pretrain_random_shapes must be >= 0"),
+    ("policy.pretrain_object_scale=[0.1, 0.2]", "policy.pretrain_object_scale must be 0.2"),
     ("seed=-1", "seed must be in [0, 2**32)"),
     ("seed=100000000000000000000000", "seed must be in [0, 2**32)"),
     ("seed=1e23", "must be an integer, got '1e23'"),
