@@ -25,7 +25,7 @@ from gps.sample import SampleList
 from gps.traj_opt.kl import policy_kl_cost, sample_kl_divergence
 from gps.traj_opt.optimizer import optimize_trajectory
 
-__all__ = ["BADMM", "BADMMSettings"]
+__all__ = ["BADMM", "BADMMSettings", "augmented_cost"]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -57,6 +57,28 @@ class BADMMSettings(PolicySettings):
                              "0 < weight_decrease <= 1")
 
 
+def augmented_cost(cost: QuadraticCost, policy: LinearGaussianController, nu: np.ndarray,
+                   lagrange: np.ndarray) -> QuadraticCost:
+    """The C-step's cost ``c(x, u) + λ_tᵀu + ν_t·(−log π̄(u|x))`` (Levine et al. 2016, App. A).
+
+    Only the cross-entropy part of ``ν_t·KL(p ‖ π̄)`` is a cost; its entropy part
+    ``−ν_t H(p)`` is the backward pass's: pass ``ν`` as ``entropy_weight`` to
+    :func:`gps.traj_opt.optimize_trajectory`, which then divides step t by ``η + ν_t`` and
+    rescales the value passed back by ``(η + ν_{t+1})/(η + ν_t)``.
+
+    Args:
+        cost: The quadratic model of the task cost, T steps.
+        policy: The policy's linearisation ``π̄``.
+        nu: ν_t, shape (T,).
+        lagrange: λ_t, shape (T, dU).
+    """
+    dX = policy.dX
+    kl = policy_kl_cost(policy)
+    cv = cost.cv + nu[:, None] * kl.cv
+    cv[:, dX:] += lagrange
+    return QuadraticCost(cost.Cm + nu[:, None, None] * kl.Cm, cv, cost.cc + nu * kl.cc)
+
+
 @register_algorithm("badmm")
 class BADMM(GlobalPolicyAlgorithm):
     """BADMM GPS: the augmented Lagrangian of ``E_π[u_t] = E_p[u_t]`` split into two steps.
@@ -65,9 +87,8 @@ class BADMM(GlobalPolicyAlgorithm):
     means and weights ``ν_t`` on the KL between the two distributions, one iteration is
 
     1. C-step: ``min_p E_p[c(x, u) + λ_tᵀu_t] + ν_t KL(p ‖ π̄)`` subject to
-       ``KL(p ‖ p_prev) ≤ ε`` (LQR on the fitted dynamics; ``π̄`` the policy's linearisation,
-       its KL by :func:`gps.traj_opt.policy_kl_cost`, the entropy part of it left to η's
-       denominator);
+       ``KL(p ‖ p_prev) ≤ ε`` (LQR on the fitted dynamics; ``π̄`` the policy's linearisation;
+       :func:`augmented_cost`, each step divided by ``η + ν_t``);
     2. S-step: ``min_θ Σ_t ν_t KL(π_θ ‖ p) − λ_tᵀE_π[u_t]``, i.e. the supervised fit to
        ``K x + k + (ν_t Σ_p⁻¹)⁻¹ λ_t`` with precision ``Σ_p⁻¹`` and weight ``ν_t``;
     3. dual step: ``λ_t ← λ_t + α ν_t Σ_p⁻¹ (E_p[u_t] − E_π[u_t])`` on the samples' states,
@@ -104,15 +125,10 @@ class BADMM(GlobalPolicyAlgorithm):
 
     def _c_step(self, m: int, samples: SampleList, fit: ConditionFit,
                 reference: LinearGaussianController, eps: float) -> CStepResult:
-        dX = self.agent.dX
         nu = self.policy_weight[m]
-        kl = policy_kl_cost(self._linearizations[m])
-        cv = fit.cost.cv + nu[:, None] * kl.cv
-        cv[:, dX:] += self.lagrange[m]
-        augmented = QuadraticCost(fit.cost.Cm + nu[:, None, None] * kl.Cm, cv,
-                                  fit.cost.cc + nu * kl.cc)
+        augmented = augmented_cost(fit.cost, self._linearizations[m], nu, self.lagrange[m])
         result = optimize_trajectory(fit.dynamics, augmented, reference, eps, self.eta[m],
-                                     self.config.traj_opt)
+                                     self.config.traj_opt, entropy_weight=nu)
         return CStepResult(result.controller, result.eta, result.kl)
 
     def _after_c_step(self, samples: Sequence[SampleList]) -> None:

@@ -32,7 +32,7 @@ class BackwardPassResult(NamedTuple):
 
 
 def backward_pass(dynamics: LinearGaussianDynamics, cost: QuadraticCost, eta: float = 0.0,
-                  kl_cost: QuadraticCost | None = None, max_ent: float = 0.0,
+                  kl_cost: QuadraticCost | None = None, max_ent: float | np.ndarray = 0.0,
                   initial_delta: float = 1e-4, max_eta: float = 1e16) -> BackwardPassResult:
     """Dynamic programming for the (KL-regularised) LQR problem.
 
@@ -41,6 +41,11 @@ def backward_pass(dynamics: LinearGaussianDynamics, cost: QuadraticCost, eta: fl
     eq. (5)), where ``PKL`` is :func:`gps.traj_opt.kl.policy_kl_cost` of the reference. At each
     step ``K = −Quu⁻¹Qux``, ``k = −Quu⁻¹qu``, covariance ``Quu⁻¹``. If ``Quu`` is not positive
     definite, η is raised by δ (from ``initial_delta``, doubling) and the pass redone.
+
+    ``max_ent`` may vary over time, ``w_t = η + max_ent_t``: the pass then minimises
+    ``Σ_t E[ℓ_t] − w_t H(p(u_t|x_t))`` exactly, each step's cost divided by its own ``w_t`` and
+    the value passed back from step t+1 rescaled by ``w_{t+1}/w_t`` (BADMM's C-step, whose
+    ``ν_t·KL(p ‖ π̄)`` term puts ``ν_t`` beside η; Levine et al. 2016, Appendix A).
 
     The final step's action changes no later state, so its cost may leave it free: where
     ``Quu`` of step T-1 is only positive semi-definite (e.g. R = 0 at the final step) and the
@@ -53,7 +58,8 @@ def backward_pass(dynamics: LinearGaussianDynamics, cost: QuadraticCost, eta: fl
         cost: Quadratic cost model, ``Cm`` (T, D, D), ``cv`` (T, D), D = dX + dU.
         eta: Dual variable of the KL constraint, >= 0.
         kl_cost: Quadratic model of the KL to the reference controller, or None.
-        max_ent: Weight of the entropy term added to η in the denominator.
+        max_ent: Weight of the entropy term added to η in the denominator, a scalar or one
+            per step, shape (T,).
         initial_delta: First increment of η after a failed Cholesky factorisation.
         max_eta: η beyond which the repair gives up.
 
@@ -71,9 +77,9 @@ def backward_pass(dynamics: LinearGaussianDynamics, cost: QuadraticCost, eta: fl
         _require_finite_cost("kl_cost", kl_cost)
     delta = initial_delta
     while True:
-        Cm, cv, cc = _objective(cost, eta, kl_cost, max_ent)
+        (Cm, cv, cc), value_scale = _objective(cost, eta, kl_cost, max_ent)
         try:
-            return BackwardPassResult(_riccati(dynamics, Cm, cv, cc), eta)
+            return BackwardPassResult(_riccati(dynamics, Cm, cv, cc, value_scale), eta)
         except NotPositiveDefiniteError as err:
             if kl_cost is None:
                 raise NotPositiveDefiniteError(f"{err}; the cost has no KL term whose η could "
@@ -90,20 +96,36 @@ def _require_finite_cost(name: str, cost: QuadraticCost) -> None:
 
 
 def _objective(cost: QuadraticCost, eta: float, kl_cost: QuadraticCost | None,
-               max_ent: float) -> QuadraticCost:
+               max_ent: float | np.ndarray) -> tuple[QuadraticCost, np.ndarray | None]:
+    """The cost each step optimises, and the factor ``w_{t+1}/w_t`` on the value passed back.
+
+    The factor is None where every step has the same denominator.
+    """
     if kl_cost is None:
-        return cost
-    scale = 1.0 / (eta + max_ent)
-    return QuadraticCost(*((c + eta * p) * scale for c, p in zip(cost, kl_cost, strict=True)))
+        return cost, None
+    weight = eta + np.asarray(max_ent, dtype=float)
+    if weight.ndim == 0:
+        scale = 1.0 / float(weight)
+        return QuadraticCost(*((c + eta * p) * scale
+                               for c, p in zip(cost, kl_cost, strict=True))), None
+    T = cost.cc.shape[0]
+    if weight.shape != (T,):
+        raise ValueError(f"max_ent must be a scalar or have shape (T,) = ({T},), "
+                         f"got {weight.shape}")
+    Cm, cv, cc = ((c + eta * p) for c, p in zip(cost, kl_cost, strict=True))
+    return (QuadraticCost(Cm / weight[:, None, None], cv / weight[:, None], cc / weight),
+            weight[1:] / weight[:-1])
 
 
 def _riccati(dynamics: LinearGaussianDynamics, Cm: np.ndarray, cv: np.ndarray,
-             cc: np.ndarray) -> LinearGaussianController:
+             cc: np.ndarray, value_scale: np.ndarray | None = None
+             ) -> LinearGaussianController:
     """The Riccati recursion in homogeneous coordinates ``z = [1, x]``, ``zu = [1, x, u]``.
 
     Folding the linear and constant terms into one matrix per step (``½ zuᵀ C̃ zu`` with
     ``C̃ = [[2cc, cvᵀ], [cv, Cm]]``, value ``½ zᵀ Ṽ z``, dynamics ``z′ = F̃ zu``) leaves three
-    small matrix products, one Cholesky and one solve per step.
+    small matrix products, one Cholesky and one solve per step. ``value_scale[t-1]``, if
+    given, multiplies the value of step t before it enters step t-1's Q (shape (T-1,)).
     """
     T, dX, dXU = dynamics.Fm.shape
     dU = dXU - dX
@@ -133,6 +155,8 @@ def _riccati(dynamics: LinearGaussianDynamics, Cm: np.ndarray, cv: np.ndarray,
         if t > 0:
             V = Q[:n, :n] - dot(Q[:n, n:], G)
             V = 0.5 * (V + V.T)
+            if value_scale is not None:
+                V = value_scale[t - 1] * V
             Q = C[t - 1] + dot(dot(Ft[t - 1], V), F[t - 1])
     Quu = chol_Quu @ np.swapaxes(chol_Quu, 1, 2)
     inv_chol = np.linalg.inv(chol_Quu)

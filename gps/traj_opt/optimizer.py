@@ -71,7 +71,8 @@ class TrajOptResult(NamedTuple):
 
 def optimize_trajectory(dynamics: LinearGaussianDynamics, cost: QuadraticCost,
                         reference: LinearGaussianController, eps: float, eta: float,
-                        config: TrajOptConfig) -> TrajOptResult:
+                        config: TrajOptConfig,
+                        entropy_weight: np.ndarray | None = None) -> TrajOptResult:
     """Minimise the expected cost subject to ``KL(p ‖ reference) ≤ eps`` (dual search on η).
 
     The reference is whatever the caller constrains to (the previous controller, or the
@@ -84,6 +85,9 @@ def optimize_trajectory(dynamics: LinearGaussianDynamics, cost: QuadraticCost,
         eps: KL bound, summed over steps.
         eta: Warm start for η.
         config: Search settings.
+        entropy_weight: Per-step weights (T,) added to ``η + max_ent`` in the denominator:
+            the weights of further KL terms that ``cost`` holds the cross-entropy part of
+            (BADMM's ``ν_t·KL(p ‖ π̄)``), whose entropy part the backward pass must count.
 
     Returns:
         The result of the last backward pass of the search.
@@ -100,8 +104,9 @@ def optimize_trajectory(dynamics: LinearGaussianDynamics, cost: QuadraticCost,
     kl_cost = policy_kl_cost(reference)
     eta_min, eta_max = config.min_eta, config.max_eta
     eta = float(np.clip(eta, eta_min, eta_max))
+    max_ent = config.max_ent if entropy_weight is None else config.max_ent + entropy_weight
     for _ in range(config.max_iterations):
-        controller, eta = backward_pass(dynamics, cost, eta, kl_cost, config.max_ent,
+        controller, eta = backward_pass(dynamics, cost, eta, kl_cost, max_ent,
                                         config.initial_delta, config.max_eta)
         mu, sigma = forward_pass(controller, dynamics)
         kl = float(kl_divergence(mu, sigma, controller, reference).sum())
