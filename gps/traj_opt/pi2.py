@@ -22,7 +22,7 @@ import numpy as np
 from gps.utils.checks import require_finite
 
 __all__ = ["PI2Config", "PI2Result", "cost_to_go", "pi2_temperature", "pi2_update",
-           "weights_kl"]
+           "pi2_weights", "weights_kl"]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -60,7 +60,8 @@ class PI2Result(NamedTuple):
     Attributes:
         mean: New mean of the updated action part, shape (T, dU).
         covariance: New covariance, shape (T, dU, dU).
-        eta: Temperature per step (on normalised cost-to-go), shape (T,).
+        eta: Temperature per step, in the units of the cost-to-go it was fitted to,
+            shape (T,) (``inf`` where those costs were all equal).
         kl: ``KL(w_t ‖ uniform)`` of the sample weights per step, shape (T,): the
             sample estimate of ``KL(p_new,t ‖ p_old,t)``.
     """
@@ -82,9 +83,14 @@ def weights_kl(weights: np.ndarray) -> float:
     return float(np.sum(positive * np.log(len(weights) * positive)))
 
 
-def _weights(S: np.ndarray, eta: float) -> np.ndarray:
-    logits = -(S - S.min()) / eta
-    w = np.exp(logits)
+def pi2_weights(S: np.ndarray, eta: float) -> np.ndarray:
+    """Normalised weights ``w_i ∝ exp(−S_i/η)`` of cost-to-go ``S`` (N,) at temperature η.
+
+    ``η = inf`` gives uniform weights.
+    """
+    if not np.isfinite(eta):
+        return np.full(len(S), 1.0 / len(S))
+    w = np.exp(-(S - S.min()) / eta)
     return w / w.sum()
 
 
@@ -93,9 +99,9 @@ def pi2_temperature(S: np.ndarray, eps: float, config: PI2Config) -> tuple[float
 
     The REPS dual ``g(η) = η·ε + η·log mean_i exp(−S_i/η)`` is convex with
     ``g′(η) = ε − KL(w(η) ‖ uniform)``, and that KL falls monotonically in η; its minimiser
-    is the η with ``KL = ε``, found by bisection in log η. ``S`` is first normalised to
-    [0, 1], which leaves the weights of the exact solution unchanged and puts
-    ``min_temperature`` on a fixed scale. All-equal costs give uniform weights.
+    is the η with ``KL = ε``, found by bisection in log η. The search runs on ``S``
+    normalised to [0, 1], which puts ``min_temperature`` on a fixed scale; the η returned is
+    in the units of ``S``. All-equal costs give uniform weights.
 
     Args:
         S: Cost-to-go of the N samples at one step, shape (N,).
@@ -103,8 +109,8 @@ def pi2_temperature(S: np.ndarray, eps: float, config: PI2Config) -> tuple[float
         config: Search settings.
 
     Returns:
-        ``(η, w)``: the temperature (on the normalised scale; ``inf`` for all-equal costs) and
-        the weights ``w_i ∝ exp(−S_i/η)``, shape (N,).
+        ``(η, w)``: the temperature (``inf`` for all-equal costs) and the weights
+        ``w_i ∝ exp(−S_i/η)``, shape (N,).
     """
     span = float(S.max() - S.min())
     N = len(S)
@@ -112,12 +118,12 @@ def pi2_temperature(S: np.ndarray, eps: float, config: PI2Config) -> tuple[float
         return float("inf"), np.full(N, 1.0 / N)
     S = (S - S.min()) / span
     lo, hi = np.log(config.min_temperature), np.log(1e6)
-    w = _weights(S, np.exp(lo))
+    w = pi2_weights(S, np.exp(lo))
     if weights_kl(w) <= eps:  # the bound is inactive: the sharpest allowed weights
-        return float(np.exp(lo)), w
+        return float(np.exp(lo)) * span, w
     for _ in range(200):
         mid = 0.5 * (lo + hi)
-        w = _weights(S, np.exp(mid))
+        w = pi2_weights(S, np.exp(mid))
         kl = weights_kl(w)
         if abs(kl - eps) <= config.kl_tolerance * eps:
             break
@@ -125,16 +131,23 @@ def pi2_temperature(S: np.ndarray, eps: float, config: PI2Config) -> tuple[float
             lo = mid
         else:
             hi = mid
-    return float(np.exp(mid)), w
+    return float(np.exp(mid)) * span, w
 
 
 def pi2_update(actions: np.ndarray, costs: np.ndarray, covariance: np.ndarray,
-               eps: float | np.ndarray, config: PI2Config) -> PI2Result:
+               eps: float | np.ndarray, config: PI2Config,
+               temperature_costs: np.ndarray | None = None) -> PI2Result:
     """One KL-bounded PI2 step of a time-varying Gaussian over (part of) the actions.
 
     At each step ``t``: weights from the cost-to-go (:func:`pi2_temperature`), then the
     weighted-ML mean ``Σ_i w_i a_it`` (the probability-weighted average of PI2, Theodorou
     et al. 2010) and covariance (damped toward the old one, see :class:`PI2Config`).
+
+    With ``temperature_costs``, the temperature of step t is the one that spends ``eps`` on
+    *their* cost-to-go, and the weights are ``exp(−S_i(t)/η_t)`` of ``costs``' cost-to-go
+    at that fixed temperature: PILQR's PI2 half (Chebotar, Hausman et al. 2017), where the
+    temperature comes from the total cost and the weights from the residual the LQR step
+    left, so that the step shrinks with the residual instead of always spending ``eps``.
 
     Args:
         actions: The sampled values of the part being updated, shape (N, T, dU): for a
@@ -144,6 +157,8 @@ def pi2_update(actions: np.ndarray, costs: np.ndarray, covariance: np.ndarray,
         covariance: The old covariance the samples were drawn with, shape (T, dU, dU).
         eps: KL bound per step, scalar or shape (T,).
         config: Settings.
+        temperature_costs: Per-sample, per-step costs (N, T) whose cost-to-go sets the
+            temperature; None: ``costs`` themselves (the weights then spend ``eps``).
 
     Returns:
         The new mean and covariance, the temperatures and the weights' KL per step.
@@ -155,18 +170,26 @@ def pi2_update(actions: np.ndarray, costs: np.ndarray, covariance: np.ndarray,
     require_finite("PI2 actions", actions, 1)
     require_finite("PI2 costs", costs, 1)
     N, T, dU = actions.shape
-    if costs.shape != (N, T) or covariance.shape != (T, dU, dU):
+    if temperature_costs is None:
+        temperature_costs = costs
+    require_finite("PI2 temperature costs", temperature_costs, 1)
+    if (costs.shape != (N, T) or temperature_costs.shape != (N, T)
+            or covariance.shape != (T, dU, dU)):
         raise ValueError(f"pi2_update needs costs (N, T) = {(N, T)} and covariance (T, dU, dU) "
-                         f"= {(T, dU, dU)}, got {costs.shape} and {covariance.shape}")
+                         f"= {(T, dU, dU)}, got {costs.shape}, {temperature_costs.shape} and "
+                         f"{covariance.shape}")
     eps_t = np.broadcast_to(np.asarray(eps, dtype=float), (T,))
     if np.any(eps_t <= 0):
         raise ValueError(f"the PI2 KL bound must be > 0, got {eps}")
     S = cost_to_go(costs)
+    S_temperature = S if temperature_costs is costs else cost_to_go(temperature_costs)
     mean = np.empty((T, dU))
     new_cov = np.empty((T, dU, dU))
     eta, kl = np.empty(T), np.empty(T)
     for t in range(T):
-        eta[t], w = pi2_temperature(S[:, t], float(eps_t[t]), config)
+        eta[t], w = pi2_temperature(S_temperature[:, t], float(eps_t[t]), config)
+        if S_temperature is not S:
+            w = pi2_weights(S[:, t], eta[t])
         kl[t] = weights_kl(w)
         mean[t] = w @ actions[:, t]
         diff = actions[:, t] - mean[t]

@@ -5,8 +5,10 @@ model-free updates for trajectory-centric reinforcement learning", ICML: the LQR
 on the fitted linear-Gaussian dynamics optimises the part of the cost its quadratic model
 captures, ``ĉ(x, u)``; PI2 then optimises the residual ``c̃_it = c_it − ĉ(x_it, u_it)`` of the
 samples (what the model gets wrong: the non-quadratic terms, the sparse final outcome),
-through the new controller's feed-forward terms and covariance. Each of the two steps has its
-own KL bound.
+through the new controller's feed-forward terms and covariance. PI2's temperature is the one
+that spends its KL bound on the *total* cost-to-go; applied to the residual's cost-to-go, it
+makes the PI2 correction vanish as the residual does, so PI2 acts only where the LQR model is
+wrong.
 """
 
 from __future__ import annotations
@@ -31,7 +33,9 @@ class PILQRResult(NamedTuple):
         controller: The LQR controller with PI2's feed-forward terms and covariance.
         eta: The LQR step's η (warm start of the next).
         kl: The LQR step's KL to its reference, summed over steps.
-        pi2_kl: The PI2 weights' KL per step, shape (T,).
+        pi2_kl: The PI2 weights' KL per step, shape (T,) (at most the bound where the
+            residual is no more spread than the total cost; the smaller, the more of the
+            cost the LQR model explains).
     """
 
     controller: LinearGaussianController
@@ -48,12 +52,15 @@ def pilqr_step(dynamics: LinearGaussianDynamics, cost: QuadraticCost,
 
     1. LQR: ``p̂ = argmin E_p[ĉ] s.t. KL(p ‖ reference) ≤ eps`` on the fitted dynamics
        (:func:`gps.traj_opt.optimize_trajectory`).
-    2. The samples, drawn from ``sampled_from`` with noise ``u − ū(x)``, are moved onto
-       ``p̂``: ``u′_it = K̂_t x_it + k̂_t + (u_it − ū_t(x_it))``, so their feed-forward part is
-       ``k̂_t + (u_it − ū_t(x_it))``.
-    3. PI2 on those feed-forward parts with the residual costs ``c_it − ĉ(x_it, u_it)`` and
-       the bound ``pi2_eps`` per step (:func:`gps.traj_opt.pi2.pi2_update`); the gains stay
-       ``K̂``.
+    2. The samples, drawn from ``sampled_from = N(K x + k, L Lᵀ)``, are moved onto ``p̂``
+       with their standard-normal noise ``ξ_it = L_t⁻¹(u_it − K_t x_it − k_t)`` recoloured by
+       ``p̂``'s factor: ``u′_it = K̂_t x_it + k̂_t + L̂_t ξ_it``, so their feed-forward part is
+       ``k̂_t + L̂_t ξ_it`` and their spread is ``p̂``'s, not the old controller's.
+    3. PI2 on those feed-forward parts with the temperature of the total costs' cost-to-go
+       at the bound ``pi2_eps`` per step and the weights of the residual costs
+       ``c_it − ĉ(x_it, u_it)`` (:func:`gps.traj_opt.pi2.pi2_update` with
+       ``temperature_costs``); the gains stay ``K̂``. A zero residual gives uniform
+       weights: the sample mean of ``p̂``'s own actions.
 
     Args:
         dynamics: Fitted dynamics.
@@ -71,8 +78,11 @@ def pilqr_step(dynamics: LinearGaussianDynamics, cost: QuadraticCost,
     """
     lqr = optimize_trajectory(dynamics, cost, reference, eps, eta, traj_opt)
     residual = sample_costs - quadratic_cost_at(cost, X, U)
-    noise = U - sampled_from.mean_actions(X)
     new = lqr.controller
-    update = pi2_update(new.k + noise, residual, new.pol_covar, pi2_eps, pi2)
+    xi = np.linalg.solve(sampled_from.chol_pol_covar,
+                         (U - sampled_from.mean_actions(X))[..., None])
+    feed_forward = new.k + (new.chol_pol_covar @ xi)[..., 0]
+    update = pi2_update(feed_forward, residual, new.pol_covar, pi2_eps, pi2,
+                        temperature_costs=sample_costs)
     controller = LinearGaussianController(new.K.copy(), update.mean, update.covariance)
     return PILQRResult(controller, lqr.eta, lqr.kl, update.kl)
