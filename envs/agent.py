@@ -135,6 +135,21 @@ class GraspAgent:
                 observer()
         return Sample(X, U, obs_all, success=world.finish(observer))
 
+    def evaluate(self, trials: list[tuple[Policy, int, tuple[float, float],
+                                          tuple[float, float, float]]]) -> list[Sample]:
+        """Noise-free rollouts, each after placing its condition's object.
+
+        Each trial is ``(policy, condition, offset, posture_error)`` (see :meth:`place`).
+        The conditions tried are put back at their nominal placement afterwards.
+        """
+        samples = []
+        for policy, m, offset, error in trials:
+            self.place(m, offset, error)
+            samples.append(self.sample(policy, m, np.random.default_rng(0), noisy=False))
+        for m in sorted({trial[1] for trial in trials}):
+            self.place(m)
+        return samples
+
     def _posture(self, condition: int) -> np.ndarray:
         """The posture the policy observes in this episode (the planner's, or the nominal)."""
         if self.ablate != "posture":

@@ -2,9 +2,11 @@
 
 :class:`ParallelGraspAgent` is a :class:`~envs.agent.GraspAgent` (its own world serves the
 noise-free rollouts of evaluations) whose :meth:`~ParallelGraspAgent.sample_batch` splits a
-batch of rollout requests into contiguous blocks, one per worker. Every worker builds the
-same world from the same configs, and every request carries its own seed, so the samples are
-those of a serial agent whatever the number of workers (tested).
+batch of rollout requests into contiguous blocks, one per worker, block ``i`` always to worker
+``i``. Every worker builds the same world from the same configs, every request carries its own
+seed, and a world's episode does not depend on the episodes before it
+(:class:`~envs.world.GraspWorld`), so the samples are those of a serial agent whatever the
+number of workers (tested).
 
 Two pools: ``local`` (spawned processes of this machine) and ``ray`` (one Ray actor per
 worker, on whatever cluster ``ray.init`` joined — the sweep's ``--backend ray``).
@@ -14,6 +16,7 @@ from __future__ import annotations
 
 import math
 import multiprocessing
+import traceback
 from collections.abc import Sequence
 from typing import Any
 
@@ -31,10 +34,6 @@ __all__ = ["POOLS", "ParallelGraspAgent"]
 POOLS = ("local", "ray")
 """Worker pools of :class:`ParallelGraspAgent`."""
 
-_WORKER: GraspAgent | None = None
-"""The agent of this worker process (local pool)."""
-
-
 def _make_agent(world: WorldConfig, conditions: Sequence[ConditionConfig], images: bool,
                 placement: PlacementConfig | None, observe_posture: bool) -> GraspAgent:
     import torch
@@ -48,34 +47,37 @@ def _make_agent(world: WorldConfig, conditions: Sequence[ConditionConfig], image
     return GraspAgent(GraspWorld(world, list(conditions)), images, placement, observe_posture)
 
 
-def _init_worker(*args: Any) -> None:
-    global _WORKER
-    _WORKER = _make_agent(*args)
-
-
-def _run_block(agent: GraspAgent, block: list[tuple[Policy, int, int]],
-               noisy: bool) -> tuple[list[Sample], float]:
-    before = agent.render_seconds
-    samples = [agent.sample(policy, m, np.random.default_rng(seed), noisy)
-               for policy, m, seed in block]
-    return samples, agent.render_seconds - before
-
-
-def _run_block_in_worker(block: list[tuple[Policy, int, int]],
-                         noisy: bool) -> tuple[list[Sample], float]:
-    assert _WORKER is not None, "worker not initialised"
-    return _run_block(_WORKER, block, noisy)
-
-
-class _RayWorker:
-    """A Ray actor holding one replica of the world."""
+class _Replica:
+    """One replica of the world: what a worker process or a Ray actor holds and runs."""
 
     def __init__(self, *args: Any):
         self.agent = _make_agent(*args)
 
     def run(self, block: list[tuple[Policy, int, int]],
             noisy: bool) -> tuple[list[Sample], float]:
-        return _run_block(self.agent, block, noisy)
+        """The samples of ``(policy, condition, seed)`` requests, and the time spent rendering."""
+        before = self.agent.render_seconds
+        samples = [self.agent.sample(policy, m, np.random.default_rng(seed), noisy)
+                   for policy, m, seed in block]
+        return samples, self.agent.render_seconds - before
+
+    def evaluate(self, trials: list[Any]) -> list[Sample]:
+        """:meth:`GraspAgent.evaluate` of the trials."""
+        return self.agent.evaluate(trials)
+
+
+def _serve(connection: Any, args: tuple[Any, ...]) -> None:
+    """A worker process: build the replica, then answer ``(method, arguments)`` messages."""
+    try:
+        replica = _Replica(*args)
+        connection.send(("ready", None))
+        while (message := connection.recv()) is not None:
+            method, arguments = message
+            connection.send(("result", getattr(replica, method)(*arguments)))
+    except EOFError:  # the parent went away
+        pass
+    except Exception:  # noqa: BLE001 - the parent re-raises it with the traceback
+        connection.send(("error", traceback.format_exc()))
 
 
 class ParallelGraspAgent(GraspAgent):
@@ -103,7 +105,8 @@ class ParallelGraspAgent(GraspAgent):
         self.workers, self.pool_name = workers, pool
         self._args = (world.config, tuple(self.nominal_conditions), images, placement,
                       observe_posture)
-        self._pool: Any = None
+        self._workers: list[tuple[Any, Any]] = []
+        """The local pool's (process, pipe) per worker."""
         self._actors: list[Any] = []
 
     def sample_batch(self, requests: list[tuple[Policy, int]], seeds: list[int],
@@ -111,32 +114,79 @@ class ParallelGraspAgent(GraspAgent):
         """Roll the requests out in the workers; the samples of a serial agent, in order."""
         items = [(policy, m, int(seed)) for (policy, m), seed in zip(requests, seeds,
                                                                      strict=True)]
-        size = max(1, math.ceil(len(items) / self.workers))
-        # an empty batch still starts the workers (so a caller can start them untimed)
-        blocks = [items[i:i + size] for i in range(0, len(items), size)] or [[]]
-        if self.pool_name == "local":
-            if self._pool is None:
-                ctx = multiprocessing.get_context("spawn")
-                self._pool = ctx.Pool(self.workers, initializer=_init_worker,
-                                      initargs=self._args)
-            results = self._pool.starmap(_run_block_in_worker, [(b, noisy) for b in blocks])
-        else:
-            ray = init_ray(self.workers)
-            if not self._actors:
-                actor = ray.remote(num_cpus=1)(_RayWorker)
-                self._actors = [actor.remote(*self._args) for _ in range(self.workers)]
-            results = ray.get([a.run.remote(b, noisy)
-                               for a, b in zip(self._actors, blocks, strict=False)])
+        results = self._map("run", [(block, noisy) for block in self._blocks(items)])
         # the workers render side by side: their summed time over the worker count is the
         # share of this batch's wall time that went to rendering
         self.render_seconds += sum(r[1] for r in results) / max(1, len(results))
         return [s for r in results for s in r[0]]
 
+    def evaluate(self, trials: list[tuple[Policy, int, tuple[float, float],
+                                          tuple[float, float, float]]]) -> list[Sample]:
+        """:meth:`GraspAgent.evaluate` in the workers: the samples of a serial agent."""
+        results = self._map("evaluate", [(block,) for block in self._blocks(trials)])
+        return [sample for block in results for sample in block]
+
+    def _blocks(self, items: list[Any]) -> list[list[Any]]:
+        """Contiguous blocks, one per worker.
+
+        An empty list still makes one block, so an empty batch starts the workers (and a
+        caller can start them untimed).
+        """
+        size = max(1, math.ceil(len(items) / self.workers))
+        return [items[i:i + size] for i in range(0, len(items), size)] or [[]]
+
+    def _map(self, method: str, arguments: list[tuple[Any, ...]]) -> list[Any]:
+        """Replica ``method`` (``run`` or ``evaluate``) of argument tuple i on worker i, in order.
+
+        Worker ``i`` always gets block ``i``, so every replica sees the same sequence of
+        rollouts in every run (a second guard of repeatability, beside the world's own).
+
+        Raises:
+            RuntimeError: A worker failed (its traceback is in the message) or died.
+        """
+        if self.pool_name == "ray":
+            ray = init_ray(self.workers)
+            if not self._actors:
+                actor = ray.remote(num_cpus=1)(_Replica)
+                self._actors = [actor.remote(*self._args) for _ in range(self.workers)]
+            return ray.get([getattr(a, method).remote(*args)
+                            for a, args in zip(self._actors, arguments, strict=False)])
+        if not self._workers:
+            ctx = multiprocessing.get_context("spawn")
+            for _ in range(self.workers):
+                parent, child = ctx.Pipe()
+                process = ctx.Process(target=_serve, args=(child, self._args), daemon=True)
+                process.start()
+                self._workers.append((process, parent))
+            for k in range(self.workers):
+                self._receive(k)
+        for (_, connection), args in zip(self._workers, arguments, strict=False):
+            connection.send((method, args))
+        return [self._receive(k) for k in range(len(arguments))]
+
+    def _receive(self, k: int) -> Any:
+        """The next answer of worker ``k``."""
+        try:
+            kind, payload = self._workers[k][1].recv()
+        except EOFError:
+            self.close()
+            raise RuntimeError(f"rollout worker {k} died (killed, or out of memory?)") from None
+        if kind == "error":
+            self.close()
+            raise RuntimeError(f"rollout worker {k} failed:\n{payload}")
+        return payload
+
     def close(self) -> None:
         """Stop the workers (the agent's own world stays open)."""
-        if self._pool is not None:
-            self._pool.terminate()
-            self._pool = None
+        for process, connection in self._workers:
+            try:
+                connection.send(None)
+            except (BrokenPipeError, OSError):
+                pass
+            process.join(timeout=5)
+            if process.is_alive():
+                process.terminate()
+        self._workers = []
         if self._actors:
             import ray
 

@@ -83,6 +83,9 @@ class BaxterArm:
         self.finger_sign = np.array([-1.0, 1.0])  # closing direction of each finger joint
         self._arm_pos = [self.movable.index(j) for j in self.arm]
         self._zeros = [0.0] * len(self.movable)
+        # the joints no command holds (other arm, head): their angles as loaded
+        self._idle = [(j, p.getJointState(self.body, j, physicsClientId=client)[0])
+                      for j in self.movable if j not in self.arm and j not in self.fingers]
         for link in self.finger_links:
             p.changeDynamics(self.body, link, lateralFriction=finger_friction,
                              physicsClientId=client)
@@ -120,9 +123,17 @@ class BaxterArm:
 
     # --- commands --------------------------------------------------------------------------
     def reset_joints(self, q: np.ndarray) -> None:
-        """Teleport the arm to ``q`` (7,) at rest and open the gripper."""
+        """Teleport the arm to ``q`` (7,) at rest, open the gripper, reset the other joints.
+
+        Every other joint (other arm, head) goes back to its loaded angle.
+
+        The other joints sag slowly under gravity; putting them back makes a state saved
+        after this a function of ``q`` and the scene alone, not of the episodes before it.
+        """
         for j, angle in zip(self.arm, q, strict=True):
             p.resetJointState(self.body, j, float(angle), 0.0, physicsClientId=self.client)
+        for j, angle in self._idle:
+            p.resetJointState(self.body, j, angle, 0.0, physicsClientId=self.client)
         for j, opening in zip(self.fingers, self.finger_open, strict=True):
             p.resetJointState(self.body, j, float(opening), 0.0, physicsClientId=self.client)
         self.set_gripper(closed=False)

@@ -4,6 +4,12 @@ One :class:`GraspWorld` holds one PyBullet client with every object its conditio
 Objects not in play rest on the floor far from the table, so switching conditions is a
 ``restoreState`` of a state saved once per condition (~0.01 ms) rather than a reload.
 
+An episode does not depend on the episodes the world ran before it: every condition's state
+is saved from the same start (every body as loaded, no contact left over, the idle joints at
+their loaded angles), and every episode starts from that start too before its condition's
+state is restored. Rollouts can therefore be split over worker replicas in any way and give
+the samples of one world.
+
 An episode (Beltran-Hernandez et al. §III-C): ``episode_steps`` control steps of policy torques
 at ``control_hz`` (``physics_hz / control_hz`` physics substeps each), then :meth:`finish`
 closes the gripper, retracts the arm to its start pose and reports success: the object is
@@ -79,9 +85,14 @@ class GraspWorld:
                                    finger_friction=config.finger_friction)
         self.camera = Camera(config.camera, c)
         self._objects: dict[ObjectSpec, LoadedObject] = {}
+        self._base_state = -1
+        """Every body at rest where it was loaded: where each condition's state starts from,
+        so that a condition saved after some episodes is the one saved before them."""
         self.conditions = [self._add_condition(cc) for cc in conditions]
         for cond in self.conditions:
             self._save_condition_state(cond)
+        self._stale_states = False
+        """A body was added after the states were saved (see :meth:`pose_scene`)."""
         self._active = 0
         self.t = 0
         self._ready = False
@@ -105,7 +116,11 @@ class GraspWorld:
                           lateral_friction=cfg.object_friction)
         if spec not in self._objects:
             park = (5.0 + 0.5 * len(self._objects), 5.0, _FLOOR)
+            if self._base_state >= 0:  # the new body joins the bodies as they were saved
+                p.restoreState(self._base_state, physicsClientId=self.client)
+                p.removeState(self._base_state, physicsClientId=self.client)
             self._objects[spec] = load_object(spec, self.client, position=park)
+            self._base_state = p.saveState(physicsClientId=self.client)
         return self._objects[spec]
 
     def _add_condition(self, cc: ConditionConfig) -> _Condition:
@@ -124,8 +139,8 @@ class GraspWorld:
         rest_z = self.config.table_top + obj.bottom_offset
         return _Condition(cc, obj, q0, target, planned, rest_z)
 
-    def _save_condition_state(self, cond: _Condition) -> None:
-        """Place the condition's objects and arm, let contacts settle, and save the state."""
+    def _place_objects(self, cond: _Condition) -> None:
+        """The condition's object at rest on the table, every other one parked on the floor."""
         c = self.client
         for k, obj in enumerate(self._objects.values()):
             if obj is cond.obj:
@@ -135,6 +150,26 @@ class GraspWorld:
                 pos, quat = obj.base_pose(5.0 + 0.5 * k, 5.0, 0.0, _FLOOR)
             p.resetBasePositionAndOrientation(obj.body_id, pos, quat, physicsClientId=c)
             p.resetBaseVelocity(obj.body_id, (0, 0, 0), (0, 0, 0), physicsClientId=c)
+
+    def _clean_slate(self) -> None:
+        """Every body back where it was loaded, and no contact left over from an episode.
+
+        ``restoreState`` sets the bodies, but the contact manifolds of the episode before
+        (their points and impulses) stay and join the next contacts of the same pair of
+        bodies: a collision pass with every object apart, in the air, drops them.
+        """
+        c = self.client
+        p.restoreState(self._base_state, physicsClientId=c)
+        for k, obj in enumerate(self._objects.values()):
+            p.resetBasePositionAndOrientation(obj.body_id, (100.0 + 2.0 * k, 100.0, 50.0),
+                                              (0.0, 0.0, 0.0, 1.0), physicsClientId=c)
+        p.performCollisionDetection(physicsClientId=c)
+
+    def _save_condition_state(self, cond: _Condition) -> None:
+        """Place the condition's objects and arm, let contacts settle, and save the state."""
+        c = self.client
+        self._clean_slate()
+        self._place_objects(cond)
         self.robot.reset_joints(cond.initial_joints)
         calm = 0  # steps the object has been at rest: 4 control steps of it, or 1 s at most
         for _ in range(max(self.config.substeps * 4, round(self.config.physics_hz))):
@@ -155,7 +190,8 @@ class GraspWorld:
         """Replace condition ``index`` (e.g. a new object placement for an evaluation trial).
 
         Cheap when the object is already loaded; a new object invalidates every saved state
-        (they do not know its body), so all conditions are saved again.
+        (they do not know its body), so all conditions are saved again. An object that does
+        not stand upright is refused here.
         """
         if not 0 <= index < len(self.conditions):
             raise ValueError(f"condition {index} out of range: this world has "
@@ -165,12 +201,47 @@ class GraspWorld:
         old = self.conditions[index]
         self.conditions[index] = cond
         p.removeState(old.state_id, physicsClientId=self.client)
-        stale = self.conditions if len(self._objects) != n_objects else [cond]
-        for c in stale:
-            if c.state_id >= 0:
-                p.removeState(c.state_id, physicsClientId=self.client)
-            self._save_condition_state(c)
+        self._stale_states |= len(self._objects) != n_objects
+        self._save_states(self.conditions if self._stale_states else [cond])
         self._ready = False
+
+    def _save_states(self, conditions: list[_Condition]) -> None:
+        """Save ``conditions``' states anew (all of them once a new body made every one stale)."""
+        for cond in conditions:
+            if cond.state_id >= 0:
+                p.removeState(cond.state_id, physicsClientId=self.client)
+            self._save_condition_state(cond)
+        if len(conditions) == len(self.conditions):
+            self._stale_states = False
+
+    def pose_scene(self, config: ConditionConfig,
+                   color: tuple[float, float, float, float] | None = None) -> np.ndarray:
+        """Arrange the scene of ``config`` for a picture: no physics step, no saved state.
+
+        The object (loaded on first use) is put at its resting pose on the table, every other
+        object on the floor out of view, as an episode of that condition starts but without
+        letting contacts settle (a few tenths of a millimetre for the shapes here). The arm is
+        not moved. Episodes need :meth:`reset` afterwards, which restores a saved condition.
+
+        Args:
+            config: Object, position, yaw and size (its start joints and posture error are
+                ignored).
+            color: Draw the object in this RGBA colour, or None to leave it as it is.
+
+        Returns:
+            The object's grasp posture, 3 points (9,), metres.
+        """
+        n_objects = len(self._objects)
+        cond = self._add_condition(config)
+        # a new body: the saved states do not know it; the next reset saves them again
+        self._stale_states |= len(self._objects) != n_objects
+        self._place_objects(cond)
+        if color is not None:
+            for shape in p.getVisualShapeData(cond.obj.body_id, physicsClientId=self.client):
+                p.changeVisualShape(cond.obj.body_id, shape[1], rgbaColor=color,
+                                    physicsClientId=self.client)
+        self._ready = False
+        return cond.target
 
     # --- episode ---------------------------------------------------------------------------
     @property
@@ -206,6 +277,9 @@ class GraspWorld:
             raise ValueError(f"condition {condition} out of range: this world has "
                              f"{len(self.conditions)} conditions")
         self._active = condition
+        if self._stale_states:
+            self._save_states(self.conditions)
+        self._clean_slate()
         p.restoreState(self.conditions[condition].state_id, physicsClientId=self.client)
         self.robot.release_position()
         self.robot.set_gripper(closed=False)
@@ -278,12 +352,6 @@ class GraspWorld:
         finally:
             for shape in shapes:
                 p.changeVisualShape(body, shape[1], rgbaColor=shape[7], physicsClientId=c)
-
-    def set_object_color(self, rgba: tuple[float, float, float, float]) -> None:
-        """Draw the object in play in ``rgba`` until it is recoloured (physics untouched)."""
-        for shape in p.getVisualShapeData(self.object_id, physicsClientId=self.client):
-            p.changeVisualShape(self.object_id, shape[1], rgbaColor=rgba,
-                                physicsClientId=self.client)
 
     def unreachable(self, position: tuple[float, float]) -> str | None:
         """Why a top grasp of an object at ``position`` (x, y) is impossible, or None.

@@ -46,20 +46,20 @@ def evaluate_policy(policy: Policy | Sequence[Policy], agent: GraspAgent, trials
     bar = tqdm(total=len(originals) * trials, desc="evaluation", unit="rollout",
                disable=None if progress else True)
     for m, original in enumerate(originals):
-        records = []
         rng = np.random.default_rng([seed, zlib.crc32(original.object.encode())])
+        draws = []
         for _ in range(trials):
             offset, drawn = placement.draw(rng)
             base = original.posture_error
-            error = (base[0] + drawn[0], base[1] + drawn[1], base[2] + drawn[2])
-            agent.place(m, offset, error)
-            sample = agent.sample(policies[m], m, rng, noisy=False)
-            records.append({"offset": offset.tolist(), "posture_error": list(error),
-                            "success": bool(sample.success)})
-            bar.update(1)
-        agent.place(m)
+            draws.append((offset, (base[0] + drawn[0], base[1] + drawn[1], base[2] + drawn[2])))
+        successes = [sample.success for sample in agent.evaluate(
+            [(policies[m], m, (float(offset[0]), float(offset[1])), error)
+             for offset, error in draws])]
+        bar.update(trials)
+        records = [{"offset": offset.tolist(), "posture_error": list(error),
+                    "success": bool(success)}
+                   for (offset, error), success in zip(draws, successes, strict=True)]
         results.append({"object": original.object, "position": list(original.position),
-                        "success_rate": float(np.mean([t["success"] for t in records])),
-                        "trials": records})
+                        "success_rate": float(np.mean(successes)), "trials": records})
     bar.close()
     return {"conditions": results}

@@ -59,6 +59,27 @@ def test_two_workers_give_the_serial_samples(world, images):
     assert (agent.render_seconds > 0) == images
 
 
+def test_two_workers_evaluate_as_the_serial_agent_and_restore_the_placements(world):
+    policy = _controller()
+    trials = [(policy, 0, (0.01, 0.0), (0.0, 0.02, 0.0)),
+              (policy, 1, (0.0, -0.01), (0.0, 0.0, 0.3)),
+              (policy, 1, (0.0, 0.0), (0.0, 0.0, 0.0)),
+              (policy, 0, (-0.01, 0.01), (0.01, 0.0, 0.0))]
+    serial_agent = GraspAgent(world, True)
+    agent = ParallelGraspAgent(world, True, workers=2)
+    requests, seeds = _requests()
+    try:
+        serial = serial_agent.evaluate(trials)
+        parallel = agent.evaluate(trials)
+        _assert_same(serial, parallel)
+        # the workers' conditions are back where they were: their next samples are serial ones
+        _assert_same(sample_all(serial_agent, requests, seeds), agent.sample_batch(requests, seeds))
+    finally:
+        agent.close()
+    assert [c.config for c in world.conditions] == CONDITIONS
+    assert not np.array_equal(serial[2].obs[0, -9:], serial[1].obs[0, -9:])  # errors observed
+
+
 @pytest.mark.integration
 def test_ray_actors_give_the_serial_samples(world):
     pytest.importorskip("ray")

@@ -145,3 +145,37 @@ def test_bad_world_inputs_are_clear():
         ConditionConfig("cube", initial_joints=(0.0, 1.0))
     with pytest.raises(FileNotFoundError, match="missing.obj"):
         GraspWorld(WorldConfig(robot_visual="none"), [ConditionConfig("/nonexistent/missing.obj")])
+
+
+def _contacts(world):
+    return sorted((c[1], c[2], c[3], c[4], *np.round(c[5], 9), round(c[8], 12))
+                  for c in p.getContactPoints(physicsClientId=world.client))
+
+
+def test_an_episode_does_not_depend_on_the_episodes_before_it():
+    """After an episode that left the object on the table (its contacts with it) and one that
+    sagged the idle joints, a new placement starts as in a fresh world, and runs the same."""
+    rng = np.random.default_rng(0)
+    torques = 3.0 * rng.standard_normal((40, 7))
+    config = WorldConfig(episode_steps=40)
+    moved = ConditionConfig("cylinder", position=(0.68, -0.49))
+    worlds = []
+    for history in (False, True):
+        world = GraspWorld(config, [ConditionConfig("cylinder"), ConditionConfig("cube")])
+        if history:
+            for m in (0, 1, 0):
+                world.reset(m)
+                for u in torques:
+                    world.step(u)
+                world.finish()
+        world.set_condition(0, moved)
+        world.reset(0)
+        worlds.append(world)
+    try:
+        fresh, used = worlds
+        assert _contacts(fresh) == _contacts(used)
+        for u in torques:
+            np.testing.assert_array_equal(fresh.step(u), used.step(u))
+    finally:
+        for world in worlds:
+            world.close()
