@@ -1,4 +1,4 @@
-"""``gps bench [env|core|train|tactile|all|efficiency|algorithms] [--json]``.
+"""``gps bench [env|core|pretrain|train|tactile|all|efficiency|algorithms] [--json]``.
 
 Speed benchmarks (as ratios from one run), the sample-efficiency comparison with PPO and SAC,
 and the comparison of the registered GPS algorithms.
@@ -16,10 +16,10 @@ __all__ = ["add_arguments", "run"]
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Options of ``gps bench``."""
     parser.add_argument("part", nargs="?", default="all",
-                        choices=["env", "core", "train", "tactile", "all", "efficiency",
-                                 "algorithms"],
-                        help="which benchmark to run (default: all = env, core, train, "
-                             "tactile; efficiency trains GPS, PPO and SAC, algorithms every "
+                        choices=["env", "core", "pretrain", "train", "tactile", "all",
+                                 "efficiency", "algorithms"],
+                        help="which benchmark to run (default: all = env, core, pretrain, "
+                             "train, tactile; efficiency trains GPS, PPO and SAC, algorithms every "
                              "registered GPS algorithm (and PPO, SAC): both take hours)")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     parser.add_argument("--image-size", type=int, default=64, help="camera resolution (env)")
@@ -76,6 +76,11 @@ def run(args: argparse.Namespace) -> int:
         from gps_cli.bench_core import run_core
 
         result["core"] = run_core()
+    if args.part in ("pretrain", "all"):
+        from gps_cli.bench_pretrain import run_pretrain
+
+        result["pretrain"] = run_pretrain(args.config or "sphere_cylinder_cube",
+                                          overrides=tuple(args.set))
     if args.part in ("train", "all"):
         from gps_cli.bench_train import run_train
 

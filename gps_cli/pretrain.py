@@ -66,7 +66,8 @@ def run(args: argparse.Namespace) -> int:
     else:
         start = time.perf_counter()
         model, history = train_distance_regressor(data, epochs, seed, targets,
-                                                  progress=not args.no_progress)
+                                                  progress=not args.no_progress,
+                                                  workers=config.workers)
         save_regressor(model, out)
         train_cm, val_cm = 100 * history["train_error"][-1], 100 * history["val_error"][-1]
         cam = data.camera

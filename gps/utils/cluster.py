@@ -14,7 +14,14 @@ from __future__ import annotations
 import os
 from typing import Any
 
-__all__ = ["init_ray"]
+__all__ = ["init_ray", "usable_cores"]
+
+
+def usable_cores() -> int:
+    """CPU cores this process may run on (its affinity mask where the OS has one)."""
+    if hasattr(os, "sched_getaffinity"):
+        return max(1, len(os.sched_getaffinity(0)))
+    return os.cpu_count() or 1
 
 
 def init_ray(num_cpus: int, address: str | None = None) -> Any:

@@ -1,7 +1,8 @@
-"""Pretraining of the policy's conv layers (Beltran-Hernandez et al. §III-B): data, regressor."""
+"""Pretraining of the policy's conv layers (Beltran-Hernandez et al. §III-B).
 
-from pipelines.pretrain.data import DistanceDataConfig, generate_distance_dataset
-from pipelines.pretrain.regressor import DEFAULT_EPOCHS, load_or_train_regressor
+:mod:`pipelines.pretrain.data` renders the regressor's data set (simulator only: its worker
+processes start without torch); :mod:`pipelines.pretrain.regressor` trains and caches the
+regressor.
+"""
 
-__all__ = ["DEFAULT_EPOCHS", "DistanceDataConfig", "generate_distance_dataset",
-           "load_or_train_regressor"]
+__all__ = ["data", "regressor"]

@@ -12,8 +12,11 @@ pose and the objects, pointing down with a random closing-axis yaw and a small t
 the start pose gives the joints, plus a little joint noise; a draw whose gripper points leave
 the image or go below the table top is redrawn.
 
+Each image is a posed scene, not a settled one: the object is put at its resting pose and the
+arm at its joints, with no physics step (:meth:`envs.world.GraspWorld.pose_scene`).
 Generation is chunked and cached: chunk ``i`` of a data set is a function of the parameters and
-``(seed, i)`` alone (its own RNG and a freshly built world), each chunk is written atomically
+``(seed, i)`` alone (its own RNG; every image sets all it shows, so any world renders it the
+same), chunks render side by side in worker processes, each chunk is written atomically
 to ``cache_dir("datasets")/distance-<key>/chunk-<i>.npz`` with ``key`` a hash of every parameter
 and of the world config, so a killed run resumes where it stopped and the same seed gives the
 same data set.
@@ -23,10 +26,14 @@ from __future__ import annotations
 
 import io
 import math
+import multiprocessing
+import queue
 import time
+import traceback
+from collections.abc import Callable, Iterator
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Literal, NamedTuple
+from typing import Any, Literal, NamedTuple
 
 import numpy as np
 from scipy.spatial.transform import Rotation
@@ -42,9 +49,9 @@ from gps.utils.keys import content_key
 from gps.utils.log import log_line
 
 __all__ = ["DistanceDataConfig", "DistanceDataset", "dataset_dir", "dataset_key",
-           "generate_distance_dataset", "make_world"]
+           "generate_distance_dataset", "make_world", "render_chunk"]
 
-_VERSION = 1  # bump when the sampling changes, so old caches are not reused
+_VERSION = 2  # bump when the sampling changes, so old caches are not reused
 
 
 @dataclass(frozen=True)
@@ -57,7 +64,7 @@ class DistanceDataConfig:
     """The camera that renders the frames (the policy's)."""
     seed: int = 0
     """Seed of the sampling; chunk ``i`` uses ``np.random.default_rng([seed, i])``."""
-    chunk_size: int = 250
+    chunk_size: int = 25
     """Samples per cached chunk file (the unit of resumption)."""
     objects: tuple[str, ...] = ("cylinder", "cube", "sphere")
     """Objects drawn uniformly, one per image."""
@@ -75,6 +82,10 @@ class DistanceDataConfig:
     """Gripper tilt from vertical, uniform per horizontal axis within ± this, radians."""
     joint_noise: float = 0.05
     """Uniform noise added to each IK joint angle, ± radians."""
+    ik_iterations: int = 50
+    """Iterations of PyBullet's IK per draw. The labels are the gripper's points where the
+    arm ends up, so the IK need not converge; the joint noise moves the gripper by
+    centimetres anyway."""
     view_margin: float = 0.9
     """Gripper points must project within this share of the image half-width (NDC)."""
     object_scale: tuple[float, float] = (1.0, 1.0)
@@ -94,9 +105,9 @@ class DistanceDataConfig:
     showing the ``objects``."""
 
     def __post_init__(self) -> None:
-        if self.images < 1 or self.chunk_size < 1:
-            raise ValueError(f"images and chunk_size must be >= 1, got {self.images} and "
-                             f"{self.chunk_size}")
+        if self.images < 1 or self.chunk_size < 1 or self.ik_iterations < 1:
+            raise ValueError(f"images, chunk_size and ik_iterations must be >= 1, got "
+                             f"{self.images}, {self.chunk_size} and {self.ik_iterations}")
         if not self.objects:
             raise ValueError("objects must name at least one object")
         low, high = self.object_scale
@@ -141,8 +152,8 @@ class DistanceDataset(NamedTuple):
 
 
 def make_world(config: DistanceDataConfig) -> GraspWorld:
-    """A world with one condition per object of ``config.pool`` (condition ``k`` holds the k-th)."""
-    return GraspWorld(config.world_config(), [ConditionConfig(name) for name in config.pool])
+    """The world that renders ``config``'s images (its pool's objects load as they appear)."""
+    return GraspWorld(config.world_config(), [ConditionConfig(config.pool[0])])
 
 
 def dataset_key(config: DistanceDataConfig) -> str:
@@ -157,38 +168,43 @@ def dataset_dir(config: DistanceDataConfig, root: Path | None = None) -> Path:
 
 
 def generate_distance_dataset(config: DistanceDataConfig, root: Path | None = None,
-                              progress: bool = True) -> DistanceDataset:
+                              progress: bool = True, workers: int = 1) -> DistanceDataset:
     """Load ``config``'s data set from the cache, generating the chunks that are missing.
 
     Args:
         config: Data-set parameters.
         root: Cache root (default ``cache_dir("datasets")``).
         progress: Show a tqdm bar over the images.
+        workers: Processes that render the missing chunks side by side, each with its own
+            world; the data set does not depend on it.
 
     Returns:
         The whole data set, chunks concatenated in order.
     """
+    if workers < 1:
+        raise ValueError(f"workers must be >= 1, got {workers}")
     folder = dataset_dir(config, root)
     paths = [folder / f"chunk-{i:04d}.npz" for i in range(config.chunks)]
-    done = sum(_chunk_length(config, i) for i, path in enumerate(paths) if path.exists())
-    if done < config.images:
-        log_line(f"distance data set: rendering {config.images - done} of {config.images} "
-                 f"images into {folder}")
+    missing = [i for i, path in enumerate(paths) if not path.exists()]
+    todo = sum(_chunk_length(config, i) for i in missing)
+    if missing:
+        log_line(f"distance data set: rendering {todo} of {config.images} images into "
+                 f"{folder}" + (f" with {min(workers, len(missing))} workers"
+                                if workers > 1 and len(missing) > 1 else ""))
     tic = time.perf_counter()
-    bar = tqdm(total=config.images, initial=done, desc="distance data set", unit="img",
-               disable=None if progress else True)
+    bar = tqdm(total=config.images, initial=config.images - todo, desc="distance data set",
+               unit="img", disable=None if progress else True)
+    for i, chunk in _render_chunks(config, missing, workers, bar):
+        buffer = io.BytesIO()
+        np.savez(buffer, **chunk._asdict())
+        atomic_write_bytes(paths[i], buffer.getvalue())
+    bar.close()
+    if missing:
+        log_line(f"distance data set: done in {time.perf_counter() - tic:.0f} s")
     parts = []
-    for i, path in enumerate(paths):
-        if not path.exists():
-            chunk = _generate_chunk(config, i, bar)
-            buffer = io.BytesIO()
-            np.savez(buffer, **chunk._asdict())
-            atomic_write_bytes(path, buffer.getvalue())
+    for path in paths:
         with np.load(path, allow_pickle=False) as data:
             parts.append(DistanceDataset(*(data[name] for name in DistanceDataset._fields)))
-    bar.close()
-    if done < config.images:
-        log_line(f"distance data set: done in {time.perf_counter() - tic:.0f} s")
     return DistanceDataset(*(np.concatenate(field) for field in zip(*parts, strict=True)))
 
 
@@ -196,42 +212,125 @@ def _chunk_length(config: DistanceDataConfig, index: int) -> int:
     return min(config.chunk_size, config.images - index * config.chunk_size)
 
 
-def _generate_chunk(config: DistanceDataConfig, index: int, bar: tqdm) -> DistanceDataset:
-    """Chunk ``index``: its own RNG and a fresh world, so it depends on nothing else."""
-    rng = np.random.default_rng([config.seed, index])
-    n = _chunk_length(config, index)
+def _render_chunks(config: DistanceDataConfig, indices: list[int], workers: int, bar: tqdm
+                   ) -> Iterator[tuple[int, DistanceDataset]]:
+    """``(i, chunk i)`` for each index, rendered by this process and ``workers − 1`` others.
+
+    The processes take the next chunk from one shared counter, so this process renders from
+    the start while the others are still starting, and a slow process takes fewer chunks.
+    Chunks come in the order they are finished.
+
+    Raises:
+        RuntimeError: A worker process failed (its error is in the message) or died.
+    """
+    if not indices:
+        return
+    helpers = min(workers, len(indices)) - 1
+    ctx = multiprocessing.get_context("spawn")
+    counter = ctx.Value("i", 0)
+    results = ctx.Queue()
+    processes = [ctx.Process(target=_worker, args=(config, indices, counter, results),
+                             daemon=True) for _ in range(helpers)]
+    for process in processes:
+        process.start()
     world = make_world(config)
-    pool = config.pool
+    pending = len(indices)
     try:
-        height, width = config.camera.height, config.camera.width
-        out = DistanceDataset(np.zeros((n, height, width, 3), np.uint8), np.zeros((n, 18)),
-                              np.zeros((n, 7)), np.zeros(n, np.int64), np.zeros((n, 3)))
-        for k in range(n):
-            if config.random_shapes and rng.random() < config.random_shape_share:
-                obj = len(config.objects) + int(rng.integers(config.random_shapes))
-            else:
-                obj = int(rng.integers(len(config.objects)))
-            xy = np.asarray(config.object_center) + rng.uniform(-1, 1, 2) * config.object_spread
-            yaw = float(rng.uniform(-math.pi, math.pi))
-            size = None
-            if config.object_scale[0] < config.object_scale[1]:
-                scale = round(round(float(rng.uniform(*config.object_scale)) / 0.05) * 0.05, 2)
-                size = world.config.object_size * scale
-            world.set_condition(obj, ConditionConfig(pool[obj],
-                                                     position=(float(xy[0]), float(xy[1])),
-                                                     yaw=yaw, size=size))
-            world.reset(obj)
-            if config.object_colors == "random":
-                r, g, b = rng.uniform(0.05, 1.0, 3)
-                world.set_object_color((float(r), float(g), float(b), 1.0))
-            q = _sample_arm(world, config, rng)
-            world.robot.reset_joints(q)
-            out.images[k] = world.render()
-            out.labels[k] = np.concatenate([world.eef_points(), world.target_points])
-            out.joints[k], out.objects[k], out.poses[k] = q, obj, (*xy, yaw)
-            bar.update()
+        while (k := _next(counter, len(indices))) is not None:
+            yield indices[k], render_chunk(config, indices[k], world, bar.update)
+            pending -= 1
+            while pending and not results.empty():
+                yield _received(results.get(), bar)
+                pending -= 1
+        while pending:
+            try:
+                yield _received(results.get(timeout=5.0), bar)
+                pending -= 1
+            except queue.Empty:
+                if not any(process.is_alive() for process in processes):
+                    raise RuntimeError("a data-set worker process died before it finished "
+                                       "its chunks") from None
     finally:
         world.close()
+        for process in processes:
+            process.terminate()
+
+
+def _next(counter: Any, total: int) -> int | None:
+    """The next unclaimed position in the chunk list, or None when all are claimed."""
+    with counter.get_lock():
+        k = counter.value
+        if k >= total:
+            return None
+        counter.value = k + 1
+        return k
+
+
+def _received(message: tuple[str, Any], bar: tqdm) -> tuple[int, DistanceDataset]:
+    kind, payload = message
+    if kind == "error":
+        raise RuntimeError(f"a data-set worker process failed:\n{payload}")
+    bar.update(len(payload[1].images))
+    return payload
+
+
+def _worker(config: DistanceDataConfig, indices: list[int], counter: Any,
+            results: Any) -> None:
+    """A helper process: render the chunks it claims and send them back."""
+    try:
+        world = make_world(config)
+        while (k := _next(counter, len(indices))) is not None:
+            results.put(("chunk", (indices[k], render_chunk(config, indices[k], world))))
+        world.close()
+    except Exception:  # noqa: BLE001 - the parent re-raises it with the traceback
+        results.put(("error", traceback.format_exc()))
+
+
+def render_chunk(config: DistanceDataConfig, index: int, world: GraspWorld,
+                 rendered: Callable[[int], object] | None = None) -> DistanceDataset:
+    """Chunk ``index`` of ``config``'s data set, rendered in ``world`` (from :func:`make_world`).
+
+    The chunk depends on ``(config, index)`` alone: its own generator
+    ``default_rng([seed, index])``, and every image sets all that it shows (object, pose,
+    colour, arm), so a world that rendered other chunks before gives the same images.
+
+    Args:
+        config: Data-set parameters.
+        index: Chunk index.
+        world: The world to render in.
+        rendered: Called with 1 after every image (a progress bar's ``update``).
+    """
+    rng = np.random.default_rng([config.seed, index])
+    n = _chunk_length(config, index)
+    pool = config.pool
+    height, width = config.camera.height, config.camera.width
+    out = DistanceDataset(np.zeros((n, height, width, 3), np.uint8), np.zeros((n, 18)),
+                          np.zeros((n, 7)), np.zeros(n, np.int64), np.zeros((n, 3)))
+    for k in range(n):
+        if config.random_shapes and rng.random() < config.random_shape_share:
+            obj = len(config.objects) + int(rng.integers(config.random_shapes))
+        else:
+            obj = int(rng.integers(len(config.objects)))
+        xy = np.asarray(config.object_center) + rng.uniform(-1, 1, 2) * config.object_spread
+        yaw = float(rng.uniform(-math.pi, math.pi))
+        size = None
+        if config.object_scale[0] < config.object_scale[1]:
+            scale = round(round(float(rng.uniform(*config.object_scale)) / 0.05) * 0.05, 2)
+            size = world.config.object_size * scale
+        color = None
+        if config.object_colors == "random":
+            r, g, b = rng.uniform(0.05, 1.0, 3)
+            color = (float(r), float(g), float(b), 1.0)
+        target = world.pose_scene(ConditionConfig(pool[obj], position=(float(xy[0]),
+                                                                       float(xy[1])),
+                                                  yaw=yaw, size=size), color)
+        q = _sample_arm(world, config, rng)
+        world.robot.reset_joints(q)
+        out.images[k] = world.render()
+        out.labels[k] = np.concatenate([world.eef_points(), target])
+        out.joints[k], out.objects[k], out.poses[k] = q, obj, (*xy, yaw)
+        if rendered is not None:
+            rendered(1)
     return out
 
 
@@ -254,7 +353,8 @@ def _sample_arm(world: GraspWorld, config: DistanceDataConfig,
         down = np.column_stack([np.cross(y_axis, z_axis), y_axis, z_axis])
         tilt = Rotation.from_rotvec([*rng.uniform(-1, 1, 2) * config.tilt, 0.0]).as_matrix()
         robot.reset_joints(q0)  # IK starts from the same joints every draw
-        q = robot.inverse_kinematics(target, tilt @ down, rest=q0)
+        q = robot.inverse_kinematics(target, tilt @ down, rest=q0,
+                                       iterations=config.ik_iterations)
         q = np.clip(q + rng.uniform(-1, 1, 7) * config.joint_noise, robot.lower, robot.upper)
         robot.reset_joints(q)
         points = world.eef_points().reshape(3, 3)

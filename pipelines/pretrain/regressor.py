@@ -66,15 +66,18 @@ def regression_targets(labels: np.ndarray, targets: str) -> np.ndarray:
 
 def train_distance_regressor(data: DistanceDataConfig, epochs: int, seed: int,
                              targets: str = "gripper_object", progress: bool = True,
+                             workers: int = 1,
                              ) -> tuple[DistanceRegressor, dict[str, list[float]]]:
     """Generate (or load from the cache) ``data`` and train a regressor on it.
+
+    ``workers`` processes render the data set's missing chunks (the data do not depend on it).
 
     Returns:
         The trained regressor and its history (see :func:`models.train_regressor`); the
         history's ``val_object_error`` holds the mean distance (metres) of the predicted to
         the true object points on the held-out images after the last epoch.
     """
-    dataset = generate_distance_dataset(data, progress=progress)
+    dataset = generate_distance_dataset(data, progress=progress, workers=workers)
     log_line(f"distance regressor: training {epochs} epochs on {len(dataset.images)} images "
              f"({targets} targets)")
     y = regression_targets(dataset.labels, targets).astype("float32")
@@ -113,7 +116,7 @@ def pretrained_conv_path(data: DistanceDataConfig, epochs: int, seed: int,
 def load_or_train_regressor(data: DistanceDataConfig | None = None,
                             epochs: int = DEFAULT_EPOCHS, seed: int = 0,
                             targets: str = "gripper_object", progress: bool = True,
-                            root: Path | None = None) -> DistanceRegressor:
+                            root: Path | None = None, workers: int = 1) -> DistanceRegressor:
     """The pretrained regressor for these settings: loaded if cached, else trained and cached.
 
     Args:
@@ -123,6 +126,7 @@ def load_or_train_regressor(data: DistanceDataConfig | None = None,
         targets: What the regressor predicts (see :data:`TARGETS`).
         progress: Show progress bars while generating and training.
         root: Cache folder of the regressor (default ``cache_dir("pretrained")``).
+        workers: Processes that render the data set if it is not cached.
 
     Returns:
         The regressor in eval mode; pass it to ``CNNPolicy.load_conv_from``.
@@ -132,7 +136,7 @@ def load_or_train_regressor(data: DistanceDataConfig | None = None,
     if path.exists():
         return load_regressor(path)
     tic = time.perf_counter()
-    model, history = train_distance_regressor(data, epochs, seed, targets, progress)
+    model, history = train_distance_regressor(data, epochs, seed, targets, progress, workers)
     log_line(f"distance regressor: held-out object error "
              f"{1000 * history['val_object_error'][-1]:.1f} mm; {time.perf_counter() - tic:.0f} s "
              f"with the data set; saved to {path}")

@@ -16,6 +16,7 @@ from gps.dynamics.linear_gaussian import DynamicsConfig
 from gps.dynamics.prior import GMMPriorConfig
 from gps.traj_opt.optimizer import TrajOptConfig
 from gps.traj_opt.step_size import StepSizeConfig
+from gps.utils.cluster import usable_cores
 from gps.utils.config import apply_overrides, from_dict, read_yaml_mapping
 from models.cnn_policy import CNNPolicyConfig
 
@@ -211,9 +212,11 @@ class RunConfig:
     posture the policy observes (the controllers and the cost use the true one)."""
     seed: int = 0
     """Seed of everything random in the run."""
-    sampling_workers: int = 1
-    """Worker replicas of the world that roll out each iteration's samples in parallel
-    (1: in the training process). The samples do not depend on it."""
+    sampling_workers: int = 0
+    """Worker processes, each with a replica of the world, that roll out each iteration's
+    samples and the evaluations' trials and render the regressor's data set side by side
+    (0: one per CPU core this process may use; 1: all in the training process). The results
+    do not depend on it."""
     sampling_pool: str = "local"
     """Where the sampling workers run: ``local`` processes or ``ray`` actors."""
     torch_threads: int = 0
@@ -243,8 +246,9 @@ class RunConfig:
             raise ValueError("objects must name at least one training object")
         if not self.positions:
             raise ValueError("positions must hold at least one (x, y)")
-        if self.sampling_workers < 1:
-            raise ValueError(f"sampling_workers must be >= 1, got {self.sampling_workers}")
+        if self.sampling_workers < 0:
+            raise ValueError(f"sampling_workers must be >= 0 (0: one per core), got "
+                             f"{self.sampling_workers}")
         if self.sampling_pool not in ("local", "ray"):
             raise ValueError(f"sampling_pool must be 'local' or 'ray', got {self.sampling_pool!r}")
         camera = self.world.camera
@@ -255,6 +259,11 @@ class RunConfig:
             raise ValueError(f"torch_threads must be >= 0, got {self.torch_threads}")
         if not 0 <= self.seed < 2**32:
             raise ValueError(f"seed must be in [0, 2**32), got {self.seed}")
+
+    @property
+    def workers(self) -> int:
+        """The worker processes of the run: ``sampling_workers``, or the usable cores for 0."""
+        return self.sampling_workers or usable_cores()
 
     @property
     def pretraining(self) -> tuple[DistanceDataConfig, int, int, str]:

@@ -91,9 +91,9 @@ def make_agents(config: RunConfig, world: GraspWorld) -> tuple[GraspAgent, Grasp
     """The run's state-only (stage 1) and image (stage 2) agents, parallel if configured."""
     def agent(images: bool) -> GraspAgent:
         posture = config.policy.observe_posture
-        if config.sampling_workers > 1:
+        if config.workers > 1:
             return ParallelGraspAgent(world, images, config.placement, posture,
-                                      config.sampling_workers, config.sampling_pool)
+                                      config.workers, config.sampling_pool)
         return GraspAgent(world, images, config.placement, posture)
     return agent(False), agent(True)
 
@@ -121,7 +121,8 @@ def pretrained_regressor(config: RunConfig, progress: bool = True) -> nn.Module:
     from pipelines.pretrain.regressor import load_or_train_regressor
 
     data, epochs, seed, targets = config.pretraining
-    return load_or_train_regressor(data, epochs, seed, targets, progress)
+    return load_or_train_regressor(data, epochs, seed, targets, progress,
+                                   workers=config.workers)
 
 
 def make_policy_opt(config: RunConfig, agent: GraspAgent, progress: bool = False
@@ -300,8 +301,8 @@ def _train(config: RunConfig, out: Path, resume: bool, progress: bool) -> Path |
             _write_metrics(out, records)
             log_line(iteration_line(record, stage.iterations, names))
         bar.close()
-        if isinstance(agent, ParallelGraspAgent) and (s == 1 or with_policy):
-            agent.close()
+        if isinstance(agent, ParallelGraspAgent) and agent is not stages[-1][2]:
+            agent.close()  # the last stage's agent serves the evaluation
         controllers = algorithm.controllers
         priors = algorithm.dynamics_priors
 
@@ -324,6 +325,9 @@ def _train(config: RunConfig, out: Path, resume: bool, progress: bool) -> Path |
         f"{n} {c['success_rate']:.0%}" for n, c in zip(names, results["conditions"], strict=True))
         + f" ({evaluation.trials} trials each)")
     plot_learning_curve(records, out / "learning_curve.png", names)
+    for agent in (state_agent, image_agent):
+        if isinstance(agent, ParallelGraspAgent):
+            agent.close()
     world.close()
     return policy_path
 

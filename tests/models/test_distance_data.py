@@ -1,14 +1,20 @@
+import dataclasses
+import multiprocessing
+import queue
+
 import numpy as np
 import pytest
 
 from envs.config import CameraConfig, ConditionConfig
 from envs.grasp_posture import grasp_posture
+from envs.world import GraspWorld
 from pipelines.pretrain import data as distance_data
 from pipelines.pretrain.data import (
     DistanceDataConfig,
     dataset_dir,
     generate_distance_dataset,
     make_world,
+    render_chunk,
 )
 
 CAMERA = CameraConfig(width=48, height=48)
@@ -36,7 +42,7 @@ def test_shapes_and_ranges(dataset):
 
 def assert_labels_are_the_worlds(config, dataset, indices):
     """Samples ``indices`` are labelled with the world's gripper points and grasp posture."""
-    world = make_world(config)
+    world = GraspWorld(config.world_config(), [ConditionConfig(name) for name in config.pool])
     try:
         for i in indices:
             world.robot.reset_joints(dataset.joints[i])
@@ -65,16 +71,43 @@ def test_same_seed_same_data_and_resume_equals_uninterrupted(dataset, tmp_path, 
     # a run killed after chunk 0: only chunk 0 is on disk; the resumed run makes chunk 1 only
     (folder / "chunk-0001.npz").unlink()
     made = []
-    generate_chunk = distance_data._generate_chunk
-
-    def counting(config, index, bar):
+    def counting(config, index, world, rendered=None):
         made.append(index)
-        return generate_chunk(config, index, bar)
+        return render_chunk(config, index, world, rendered)
 
-    monkeypatch.setattr(distance_data, "_generate_chunk", counting)
+    monkeypatch.setattr(distance_data, "render_chunk", counting)
     assert_same(generate_distance_dataset(CONFIG, root=tmp_path, progress=False), dataset)
     assert made == [1]
     assert sorted(p.name for p in folder.iterdir()) == ["chunk-0000.npz", "chunk-0001.npz"]
+
+
+def test_two_workers_render_the_same_data_set(dataset, tmp_path):
+    assert_same(generate_distance_dataset(CONFIG, root=tmp_path, progress=False, workers=2),
+                dataset)
+
+
+def test_a_worker_renders_the_chunks_it_claims_and_reports_its_errors(dataset):
+    ctx = multiprocessing.get_context("spawn")
+    counter, results = ctx.Value("i", 1), queue.Queue()  # chunk 0 claimed by another process
+    distance_data._worker(CONFIG, [0, 1], counter, results)
+    kind, (index, chunk) = results.get_nowait()
+    assert kind == "chunk" and index == 1 and results.empty() and counter.value == 2
+    assert_same(chunk, distance_data.DistanceDataset(*(field[8:] for field in dataset)))
+    bad = dataclasses.replace(CONFIG, objects=("no_such_object",))
+    distance_data._worker(bad, [0], ctx.Value("i", 0), results)
+    with pytest.raises(RuntimeError, match="(?s)worker process failed:.*no_such_object"):
+        distance_data._received(results.get_nowait(), None)
+
+
+def test_a_chunk_does_not_depend_on_what_the_world_rendered_before(dataset):
+    world = make_world(CONFIG)
+    try:
+        again = render_chunk(CONFIG, 1, world)
+        assert_same(render_chunk(CONFIG, 0, world), distance_data.DistanceDataset(
+            *(field[:8] for field in dataset)))
+        assert_same(again, distance_data.DistanceDataset(*(field[8:] for field in dataset)))
+    finally:
+        world.close()
 
 
 def test_another_seed_gives_other_data(dataset, tmp_path):

@@ -18,6 +18,7 @@ TINY = [
     "stage2.iterations=2",
     "stage2.samples_per_iteration=3",
     "evaluation.trials=1",
+    "sampling_workers=1",
 ]
 """Overrides of ``quickstart`` that make a whole run take seconds."""
 
