@@ -14,14 +14,29 @@ from __future__ import annotations
 import os
 from typing import Any
 
-__all__ = ["init_ray", "usable_cores"]
+from gps.utils.errors import InputError
+
+__all__ = ["CORES_VARIABLE", "init_ray", "usable_cores"]
+
+CORES_VARIABLE = "GPS_GRASP_CORES"
+"""Environment variable that caps :func:`usable_cores` (a job backend sets it for the jobs it
+runs side by side)."""
 
 
 def usable_cores() -> int:
-    """CPU cores this process may run on (its affinity mask where the OS has one)."""
-    if hasattr(os, "sched_getaffinity"):
-        return max(1, len(os.sched_getaffinity(0)))
-    return os.cpu_count() or 1
+    """CPU cores this process may run on: its affinity mask, capped by ``GPS_GRASP_CORES``.
+
+    Raises:
+        InputError: ``GPS_GRASP_CORES`` is set but not a positive integer.
+    """
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (
+        os.cpu_count() or 1)
+    cap = os.environ.get(CORES_VARIABLE)
+    if cap is not None:
+        if not cap.isdigit() or int(cap) < 1:
+            raise InputError(f"{CORES_VARIABLE} must be a positive integer, got {cap!r}")
+        cores = min(cores, int(cap))
+    return max(1, cores)
 
 
 def init_ray(num_cpus: int, address: str | None = None) -> Any:

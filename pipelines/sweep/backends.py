@@ -8,6 +8,7 @@ bytes) and return their outputs by value, so no backend needs a shared file syst
 from __future__ import annotations
 
 import multiprocessing
+import os
 from collections.abc import Callable, Sequence
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from dataclasses import dataclass, field
@@ -15,7 +16,7 @@ from typing import Any, Protocol
 
 from tqdm import tqdm
 
-from gps.utils.cluster import init_ray
+from gps.utils.cluster import CORES_VARIABLE, init_ray, usable_cores
 from gps.utils.errors import InputError
 
 __all__ = ["BACKENDS", "Backend", "Job", "LocalBackend", "RayBackend", "make_backend"]
@@ -50,7 +51,8 @@ class LocalBackend:
     """Jobs in ``workers`` spawned processes on this machine (1: in this process, in order).
 
     Spawned (not forked) workers start clean: PyBullet clients and torch thread pools do not
-    survive a fork reliably.
+    survive a fork reliably. Each job process gets its share of the cores
+    (``GPS_GRASP_CORES``), so that jobs side by side do not each start a worker per core.
     """
 
     workers: int = 1
@@ -67,7 +69,9 @@ class LocalBackend:
                     _done(job, results[i], on_result, bar)
                 return results
             ctx = multiprocessing.get_context("spawn")
-            with ProcessPoolExecutor(min(self.workers, len(jobs)), mp_context=ctx) as pool:
+            n = min(self.workers, len(jobs))
+            with ProcessPoolExecutor(n, mp_context=ctx, initializer=_share_cores,
+                                     initargs=(max(1, usable_cores() // n),)) as pool:
                 pending = {pool.submit(_call, job): i for i, job in enumerate(jobs)}
                 while pending:
                     done, _ = wait(pending, return_when=FIRST_COMPLETED)
@@ -78,6 +82,11 @@ class LocalBackend:
             return results
         finally:
             bar.close()
+
+
+def _share_cores(cores: int) -> None:
+    """A job process's share of the cores: what its runs' worker counts default to."""
+    os.environ[CORES_VARIABLE] = str(cores)
 
 
 @dataclass
