@@ -61,7 +61,7 @@ def run_pretrain(config_name: str = "sphere_cylinder_cube", images: int = 2000,
 
     flush_denormals()
     config, _ = load_run_config(config_name, list(overrides))
-    data = dataclasses.replace(config.pretraining[0], images=images)
+    data = dataclasses.replace(config.pretraining.data, images=images)
     results: dict[str, Any] = {"config": config_name, "images": images, "workers": workers,
                                "torch_threads": torch.get_num_threads()}
 

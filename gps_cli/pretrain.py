@@ -55,8 +55,9 @@ def run(args: argparse.Namespace) -> int:
     config, _ = load_run_config(args.config, args.set, args.seed)
     if args.trials < 1:
         raise InputError(f"--trials must be >= 1, got {args.trials}")
-    data, epochs, seed, targets = config.pretraining
-    cached = pretrained_conv_path(data, epochs, seed, targets)
+    pretraining = config.pretraining
+    data, targets = pretraining.data, pretraining.targets
+    cached = pretrained_conv_path(pretraining)
     out = args.out or cached
     if cached.exists() and not args.retrain:
         model = load_regressor(cached)
@@ -65,14 +66,15 @@ def run(args: argparse.Namespace) -> int:
             save_regressor(model, out)
     else:
         start = time.perf_counter()
-        model, history = train_distance_regressor(data, epochs, seed, targets,
-                                                  progress=not args.no_progress,
+        model, history = train_distance_regressor(pretraining, progress=not args.no_progress,
                                                   workers=config.workers)
         save_regressor(model, out)
-        train_cm, val_cm = 100 * history["train_error"][-1], 100 * history["val_error"][-1]
+        best = int(history["best_epoch"][0])
+        train_cm, val_cm = 100 * history["train_error"][best], 100 * history["val_error"][best]
         cam = data.camera
         print(f"distance regressor ({targets}): {data.images} images of "
-              f"{cam.width}x{cam.height}, {epochs} epochs, {time.perf_counter() - start:.0f} s")
+              f"{cam.width}x{cam.height}, {len(history['train_loss'])} epochs (best "
+              f"{best + 1}), {time.perf_counter() - start:.0f} s")
         print(f"  mean point error: train {train_cm:.2f} cm, validation {val_cm:.2f} cm; "
               f"object points on held-out images {1000 * history['val_object_error'][0]:.1f} mm")
     print(f"  saved to {out}")

@@ -14,6 +14,8 @@ filters.
 
 from __future__ import annotations
 
+import copy
+
 import numpy as np
 import torch
 from torch import nn
@@ -71,7 +73,8 @@ def _point_error(pred: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
 
 def train_regressor(images: np.ndarray, targets: np.ndarray, epochs: int, batch_size: int = 32,
                     lr: float = 1e-3, seed: int = 0, val_fraction: float = 0.1,
-                    progress: bool = True, filters: int = 32,
+                    progress: bool = True, filters: int = 32, patience: int = 0,
+                    device: str | torch.device = "cpu",
                     ) -> tuple[DistanceRegressor, dict[str, list[float]]]:
     """Train a :class:`DistanceRegressor`: images -> points (Beltran-Hernandez et al. §III-B).
 
@@ -80,6 +83,11 @@ def train_regressor(images: np.ndarray, targets: np.ndarray, epochs: int, batch_
     of the images is held out for validation. Same arguments, same model and history: the
     initialisation, split and batch order all follow ``seed`` (the global torch RNG is left
     as it was).
+
+    With ``patience`` (and held-out images), training stops once the validation point error
+    has not fallen for ``patience`` epochs, and the model returned holds the weights of the
+    epoch with the lowest one (early stopping on a held-out set, Prechelt 1998, "Early
+    stopping — but when?").
 
     Args:
         images: (N, H, W, 3) uint8 camera frames.
@@ -91,12 +99,17 @@ def train_regressor(images: np.ndarray, targets: np.ndarray, epochs: int, batch_
         val_fraction: Share of images held out (at least one image when > 0).
         progress: Show a tqdm bar over the epochs.
         filters: Filters per conv layer.
+        patience: Epochs without a lower validation error before training stops; 0: train
+            all ``epochs``.
+        device: Where the training runs (the model returned is on the CPU); the batch order
+            does not depend on it.
 
     Returns:
-        The trained model (eval mode) and its history: per epoch ``train_loss`` and
+        The trained model (eval mode) and its history: per epoch run ``train_loss`` and
         ``val_loss`` (standardised MSE) and ``train_error`` and ``val_error`` (mean distance
-        between predicted and true points, metres). The ``val_*`` lists are empty when
-        nothing is held out.
+        between predicted and true points, metres), and ``best_epoch``, the index of the
+        epoch whose weights are returned (the last without ``patience``). The ``val_*``
+        lists are empty when nothing is held out.
 
     Raises:
         ValueError: Mismatched or malformed inputs.
@@ -108,6 +121,8 @@ def train_regressor(images: np.ndarray, targets: np.ndarray, epochs: int, batch_
     n_val = max(1, round(val_fraction * n)) if val_fraction > 0 else 0
     if n - n_val < 1:
         raise ValueError(f"no training images left: {n} images, val_fraction={val_fraction}")
+    if patience < 0:
+        raise ValueError(f"patience must be >= 0, got {patience}")
     order = np.random.default_rng(seed).permutation(n)
     val_idx, train_idx = order[:n_val], order[n_val:]
     pixels = torch.as_tensor(images)  # uint8 (N, H, W, 3); batches are converted on the fly
@@ -120,9 +135,12 @@ def train_regressor(images: np.ndarray, targets: np.ndarray, epochs: int, batch_
     y_train = y[train_idx]
     model.target_mean.copy_(y_train.mean(dim=0))
     model.target_std.copy_(y_train.std(dim=0, correction=0).clamp_min(1e-6))
+    model.to(device)
+    y = y.to(device)
     optimizer = torch.optim.Adam(model.parameters(), lr=lr)
     history: dict[str, list[float]] = {"train_loss": [], "val_loss": [], "train_error": [],
                                        "val_error": []}
+    best: tuple[float, int, dict[str, torch.Tensor]] | None = None
     train_t = torch.as_tensor(train_idx)
     bar = tqdm(range(epochs), desc="pretrain regressor", unit="epoch",
                disable=None if progress else True)
@@ -130,8 +148,8 @@ def train_regressor(images: np.ndarray, targets: np.ndarray, epochs: int, batch_
         model.train()
         loss_sum = error_sum = 0.0
         for batch in train_t[torch.randperm(len(train_t), generator=generator)].split(batch_size):
-            target = y[batch]
-            pred = model.forward_normalized(images_to_tensor(pixels[batch]))
+            target = y[batch.to(device)]
+            pred = model.forward_normalized(images_to_tensor(pixels[batch]).to(device))
             loss = ((pred - (target - model.target_mean) / model.target_std) ** 2).mean()
             optimizer.zero_grad()
             loss.backward()
@@ -143,10 +161,21 @@ def train_regressor(images: np.ndarray, targets: np.ndarray, epochs: int, batch_
         history["train_loss"].append(loss_sum / len(train_idx))
         history["train_error"].append(error_sum / len(train_idx))
         if n_val:
-            val_loss, val_error = _evaluate(model, pixels[val_idx], y[val_idx], batch_size)
+            val_loss, val_error = _evaluate(model, pixels[val_idx], y[torch.as_tensor(val_idx)],
+                                            batch_size)
             history["val_loss"].append(val_loss)
             history["val_error"].append(val_error)
             bar.set_postfix(val_cm=f"{100 * val_error:.2f}")
+            epoch = len(history["val_error"]) - 1
+            if patience:
+                if best is None or val_error < best[0]:
+                    best = (val_error, epoch, copy.deepcopy(model.state_dict()))
+                elif epoch - best[1] >= patience:
+                    break
+    history["best_epoch"] = [len(history["train_loss"]) - 1 if best is None else best[1]]
+    if best is not None:
+        model.load_state_dict(best[2])
+    model.to("cpu")
     model.eval()
     return model, history
 
@@ -159,7 +188,7 @@ def _evaluate(model: DistanceRegressor, pixels: torch.Tensor, y: torch.Tensor,
     loss_sum = error_sum = 0.0
     for images, target in zip(pixels.split(4 * batch_size), y.split(4 * batch_size),
                               strict=True):
-        pred = model(images_to_tensor(images))
+        pred = model(images_to_tensor(images).to(target.device))
         loss_sum += float((((pred - target) / model.target_std) ** 2).mean()) * len(target)
         error_sum += float(_point_error(pred, target))
     return loss_sum / len(y), error_sum / len(y)

@@ -14,7 +14,7 @@ import torch
 from torch import nn
 from tqdm import tqdm
 
-from gps.utils.numerics import torch_threads
+from gps.utils.numerics import resolve_device, torch_threads
 
 __all__ = ["NetworkFactory", "ObservationShift", "TorchPolicy", "TorchPolicyOpt",
            "TorchPolicyOptConfig", "mlp"]
@@ -96,6 +96,10 @@ class TorchPolicyOptConfig:
     (0: never stop early, only keep the best weights)."""
     validation_interval: int = 50
     """Adam steps between validation losses."""
+    device: str = "auto"
+    """Where the Adam steps run: ``auto`` (CUDA when torch sees it, else the CPU), ``cpu`` or
+    ``cuda[:N]``. The policy itself stays on the CPU between updates (rollouts run there);
+    the batch order does not depend on the device."""
 
     def __post_init__(self) -> None:
         if not 0.0 <= self.validation_fraction < 1.0 or self.patience < 0 \
@@ -110,6 +114,7 @@ class TorchPolicyOptConfig:
                              "weight_decay >= 0")
         if any(i < 0 for i in self.excluded_obs_indices):
             raise ValueError("TorchPolicyOptConfig.excluded_obs_indices must be >= 0")
+        resolve_device(self.device)
 
 
 class TorchPolicy:
@@ -232,10 +237,14 @@ class TorchPolicyOpt:
         mean_prec = np.einsum("n,nij->ij", wt, prec) / wt.sum()
         policy.set_covariance(np.linalg.inv(mean_prec))
 
+        device = resolve_device(self.config.device)
+        policy.network.to(device)
         inputs = torch.as_tensor((flat_obs - policy.obs_mean) / policy.obs_std,
-                                 dtype=torch.float32)
-        targets = torch.as_tensor(target_mu.reshape(N * T, dU), dtype=torch.float32)
-        weighted_prec = torch.as_tensor(wt[:, None, None] * prec, dtype=torch.float32)
+                                 dtype=torch.float32, device=device)
+        targets = torch.as_tensor(target_mu.reshape(N * T, dU), dtype=torch.float32,
+                                  device=device)
+        weighted_prec = torch.as_tensor(wt[:, None, None] * prec, dtype=torch.float32,
+                                        device=device)
         train = torch.arange(N * T)
         stopper = None
         if self.config.validation_fraction > 0:
@@ -251,14 +260,17 @@ class TorchPolicyOpt:
         if self.shift is not None and np.any(self.shift.half_widths > 0):
             # the directions in normalised units, scaled by the half-widths: c ~ U(-1, 1)
             shift = torch.as_tensor(self.shift.half_widths[:, None] * self.shift.directions
-                                    / policy.obs_std, dtype=torch.float32)
+                                    / policy.obs_std, dtype=torch.float32, device=device)
         model, inputs, shift = _cached_encoding(policy.network, inputs, shift)
         # encoded inputs leave only small dense layers per step, where torch's worker threads
         # add synchronisation and nothing else (up to 6x slower on a busy 2-core machine)
         threads = torch_threads(1) if model is not policy.network else contextlib.nullcontext()
-        with threads:
-            self._adam_steps(model, inputs, targets, weighted_prec, train, shift, batch,
-                             stopper, start)
+        try:
+            with threads:
+                self._adam_steps(model, inputs, targets, weighted_prec, train, shift, batch,
+                                 stopper, start)
+        finally:
+            policy.network.to("cpu")
 
     def _adam_steps(self, model: Callable[[torch.Tensor], torch.Tensor], inputs: torch.Tensor,
                     targets: torch.Tensor, weighted_prec: torch.Tensor, train: torch.Tensor,
@@ -271,12 +283,15 @@ class TorchPolicyOpt:
                      disable=None if self.config.progress else True)
         self.steps_taken = 0
         loop_start = time.perf_counter()
+        device = inputs.device
         for step in steps:
+            # drawn on the CPU generator whatever the device: the same batches everywhere
             idx = train[torch.randint(train.numel(), (batch,), generator=self._generator)]
+            idx = idx.to(device)
             batch_inputs = inputs[idx]
             if shift is not None:
                 c = torch.rand(batch, len(shift), generator=self._generator) * 2.0 - 1.0
-                batch_inputs = batch_inputs + c @ shift
+                batch_inputs = batch_inputs + c.to(device) @ shift
             diff = model(batch_inputs) - targets[idx]
             loss = torch.einsum("bi,bij,bj->", diff, weighted_prec[idx], diff) / (2 * batch)
             self._optimizer.zero_grad()
@@ -351,7 +366,7 @@ def _cached_encoding(network: nn.Module, inputs: torch.Tensor, shift: torch.Tens
         z = torch.cat([network.encode(chunk)  # type: ignore[operator]
                        for chunk in inputs.split(1024)])
     if shift is not None:
-        moved = torch.zeros(len(shift), z.shape[1])
+        moved = torch.zeros(len(shift), z.shape[1], device=z.device)
         moved[:, z.shape[1] - p:] = shift[:, inputs.shape[1] - p:]
         shift = moved
     return network.decode, z, shift  # type: ignore[return-value]

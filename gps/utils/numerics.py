@@ -7,7 +7,7 @@ from contextlib import contextmanager
 
 import torch
 
-__all__ = ["flush_denormals", "torch_threads"]
+__all__ = ["flush_denormals", "resolve_device", "torch_threads"]
 
 
 def flush_denormals() -> None:
@@ -43,3 +43,22 @@ def torch_threads(n: int | None) -> Iterator[None]:
         yield
     finally:
         torch.set_num_threads(before)
+
+
+def resolve_device(name: str) -> torch.device:
+    """The torch device a network trains on: ``auto`` is CUDA when torch sees it, else the CPU.
+
+    Args:
+        name: ``auto``, ``cpu``, ``cuda`` or ``cuda:N``.
+
+    Raises:
+        ValueError: An unknown name, or CUDA asked for where torch sees none.
+    """
+    if name == "auto":
+        return torch.device("cuda" if torch.cuda.is_available() else "cpu")
+    if name != "cpu" and not (name == "cuda" or name.startswith("cuda:")):
+        raise ValueError(f"unknown device {name!r}; expected 'auto', 'cpu', 'cuda' or 'cuda:N'")
+    if name != "cpu" and not torch.cuda.is_available():
+        raise ValueError(f"device {name!r} asked for, but torch sees no CUDA device "
+                         "(use 'auto' or 'cpu')")
+    return torch.device(name)

@@ -10,6 +10,7 @@ keyed by every parameter, so the pretraining runs once per data set and setting.
 from __future__ import annotations
 
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -21,6 +22,7 @@ from envs.world import GraspWorld
 from gps.utils.io import atomic_torch_save
 from gps.utils.keys import content_key
 from gps.utils.log import log_line
+from gps.utils.numerics import resolve_device
 from models.conv import images_to_tensor
 from models.distance_regressor import DistanceRegressor, train_regressor
 from pipelines.pretrain.data import (
@@ -30,12 +32,12 @@ from pipelines.pretrain.data import (
     generate_distance_dataset,
 )
 
-__all__ = ["DEFAULT_EPOCHS", "OBJECT_ROWS", "TARGETS", "load_or_train_regressor",
+__all__ = ["DEFAULT_EPOCHS", "OBJECT_ROWS", "TARGETS", "Pretraining", "load_or_train_regressor",
            "load_regressor", "localisation_errors", "pretrained_conv_path",
            "regression_targets", "save_regressor", "train_distance_regressor"]
 
 DEFAULT_EPOCHS = 60
-"""Epochs of the default pretraining."""
+"""Most epochs of the default pretraining."""
 
 TARGETS = ("gripper_object", "object", "object_relative")
 """What the regressor predicts from an image: ``gripper_object``, the gripper's and the
@@ -64,26 +66,47 @@ def regression_targets(labels: np.ndarray, targets: str) -> np.ndarray:
     raise ValueError(f"unknown regression targets {targets!r}; expected one of {TARGETS}")
 
 
-def train_distance_regressor(data: DistanceDataConfig, epochs: int, seed: int,
-                             targets: str = "gripper_object", progress: bool = True,
-                             workers: int = 1,
+@dataclass(frozen=True)
+class Pretraining:
+    """One regressor pretraining: its data set and how it is trained (all of it keys the cache)."""
+
+    data: DistanceDataConfig
+    """The data set."""
+    epochs: int = DEFAULT_EPOCHS
+    """Most training epochs."""
+    seed: int = 0
+    """Seed of the initialisation, the validation split and the batch order."""
+    targets: str = "gripper_object"
+    """What the regressor predicts (see :data:`TARGETS`)."""
+    patience: int = 0
+    """Stop after this many epochs without a lower validation error, and keep the best
+    epoch's weights (see :func:`models.train_regressor`); 0: train all ``epochs``."""
+    device: str = "auto"
+    """Where the training runs (:func:`gps.utils.numerics.resolve_device`); not part of the
+    cache key."""
+
+
+def train_distance_regressor(pretraining: Pretraining, progress: bool = True, workers: int = 1,
                              ) -> tuple[DistanceRegressor, dict[str, list[float]]]:
-    """Generate (or load from the cache) ``data`` and train a regressor on it.
+    """Generate (or load from the cache) the data set and train a regressor on it.
 
     ``workers`` processes render the data set's missing chunks (the data do not depend on it).
 
     Returns:
         The trained regressor and its history (see :func:`models.train_regressor`); the
         history's ``val_object_error`` holds the mean distance (metres) of the predicted to
-        the true object points on the held-out images after the last epoch.
+        the true object points on the held-out images for the weights returned.
     """
-    dataset = generate_distance_dataset(data, progress=progress, workers=workers)
-    log_line(f"distance regressor: training {epochs} epochs on {len(dataset.images)} images "
-             f"({targets} targets)")
-    y = regression_targets(dataset.labels, targets).astype("float32")
-    model, history = train_regressor(dataset.images, y, epochs=epochs, seed=seed,
-                                     progress=progress)
-    history["val_object_error"] = [_object_error(model, dataset, targets, seed)]
+    p = pretraining
+    dataset = generate_distance_dataset(p.data, progress=progress, workers=workers)
+    log_line(f"distance regressor: training up to {p.epochs} epochs on {len(dataset.images)} "
+             f"images ({p.targets} targets"
+             + (f", stopping after {p.patience} without progress)" if p.patience else ")"))
+    y = regression_targets(dataset.labels, p.targets).astype("float32")
+    model, history = train_regressor(dataset.images, y, epochs=p.epochs, seed=p.seed,
+                                     progress=progress, patience=p.patience,
+                                     device=resolve_device(p.device))
+    history["val_object_error"] = [_object_error(model, dataset, p.targets, p.seed)]
     return model, history
 
 
@@ -101,29 +124,26 @@ def _object_error(model: DistanceRegressor, dataset: DistanceDataset, targets: s
     return float(np.linalg.norm(diff, axis=2).mean())
 
 
-def pretrained_conv_path(data: DistanceDataConfig, epochs: int, seed: int,
-                         targets: str = "gripper_object", root: Path | None = None) -> Path:
-    """Cache file of the regressor trained on ``data`` for ``epochs`` with ``seed``.
+def pretrained_conv_path(pretraining: Pretraining, root: Path | None = None) -> Path:
+    """Cache file of the regressor of ``pretraining``.
 
-    Under ``root`` or ``cache_dir("pretrained")``; the name hashes the data set's key, the
-    epochs, the seed and the targets.
+    Under ``root`` or ``cache_dir("pretrained")``; the name hashes the data set's key and
+    every training setting.
     """
-    key = content_key({"data": dataset_key(data), "epochs": epochs, "seed": seed,
-                       "targets": targets})
-    return (root or cache_dir("pretrained")) / f"regressor-{key}.pt"
+    p = pretraining
+    settings = {"data": dataset_key(p.data), "epochs": p.epochs, "seed": p.seed,
+                "targets": p.targets}
+    if p.patience:
+        settings["patience"] = p.patience
+    return (root or cache_dir("pretrained")) / f"regressor-{content_key(settings)}.pt"
 
 
-def load_or_train_regressor(data: DistanceDataConfig | None = None,
-                            epochs: int = DEFAULT_EPOCHS, seed: int = 0,
-                            targets: str = "gripper_object", progress: bool = True,
+def load_or_train_regressor(pretraining: Pretraining | None = None, progress: bool = True,
                             root: Path | None = None, workers: int = 1) -> DistanceRegressor:
-    """The pretrained regressor for these settings: loaded if cached, else trained and cached.
+    """The regressor of ``pretraining``: loaded if cached, else trained and cached.
 
     Args:
-        data: Data-set parameters (default: 2000 images at 64x64, seed 0).
-        epochs: Training epochs.
-        seed: Training seed.
-        targets: What the regressor predicts (see :data:`TARGETS`).
+        pretraining: Data set and training (default: 2000 images at 64x64, seed 0).
         progress: Show progress bars while generating and training.
         root: Cache folder of the regressor (default ``cache_dir("pretrained")``).
         workers: Processes that render the data set if it is not cached.
@@ -131,15 +151,17 @@ def load_or_train_regressor(data: DistanceDataConfig | None = None,
     Returns:
         The regressor in eval mode; pass it to ``CNNPolicy.load_conv_from``.
     """
-    data = data or DistanceDataConfig()
-    path = pretrained_conv_path(data, epochs, seed, targets, root)
+    pretraining = pretraining or Pretraining(DistanceDataConfig())
+    path = pretrained_conv_path(pretraining, root)
     if path.exists():
         return load_regressor(path)
     tic = time.perf_counter()
-    model, history = train_distance_regressor(data, epochs, seed, targets, progress, workers)
+    model, history = train_distance_regressor(pretraining, progress, workers)
+    epochs = len(history["train_loss"])
     log_line(f"distance regressor: held-out object error "
-             f"{1000 * history['val_object_error'][-1]:.1f} mm; {time.perf_counter() - tic:.0f} s "
-             f"with the data set; saved to {path}")
+             f"{1000 * history['val_object_error'][-1]:.1f} mm after {epochs} epochs "
+             f"(best {int(history['best_epoch'][0]) + 1}); {time.perf_counter() - tic:.0f} s with "
+             f"the data set; saved to {path}")
     save_regressor(model, path)
     return model
 

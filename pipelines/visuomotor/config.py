@@ -18,10 +18,11 @@ from gps.traj_opt.optimizer import TrajOptConfig
 from gps.traj_opt.step_size import StepSizeConfig
 from gps.utils.cluster import usable_cores
 from gps.utils.config import apply_overrides, from_dict, read_yaml_mapping
+from gps.utils.numerics import resolve_device
 from models.cnn_policy import CNNPolicyConfig
 
 if TYPE_CHECKING:
-    from pipelines.pretrain.data import DistanceDataConfig
+    from pipelines.pretrain.regressor import Pretraining
 
 GRASP_STATE_DIM = 32
 """Robot state numbers of an observation (``envs.world.GraspWorld.dX``)."""
@@ -131,6 +132,9 @@ class PolicyConfig:
     """Time steps per Adam step."""
     learning_rate: float = 1e-3
     """Adam learning rate."""
+    device: str = "auto"
+    """Where the networks train (the S-steps and the regressor): ``auto`` (CUDA when torch
+    sees it, else the CPU), ``cpu`` or ``cuda[:N]``. Rollouts run on the CPU."""
     posture_augmentation: bool = True
     """Shift every S-step batch's posture by a random planner error, uniform within
     ``placement.posture_error`` along x and y, on top of the error the rollout had: the
@@ -146,7 +150,10 @@ class PolicyConfig:
     pretrain_images: int = 2000
     """Images of the regressor's data set."""
     pretrain_epochs: int = 60
-    """Regressor training epochs."""
+    """Most regressor training epochs."""
+    pretrain_patience: int = 8
+    """Stop the regressor's training after this many epochs without a lower validation
+    error, keeping the best epoch's weights; 0: train all ``pretrain_epochs``."""
     pretrain_targets: Literal["gripper_object", "object", "object_relative"] = "object"
     """What the regressor predicts (``pipelines.pretrain.regressor.TARGETS``):
     ``gripper_object`` (Beltran-Hernandez et al.), ``object`` or ``object_relative``."""
@@ -169,8 +176,15 @@ class PolicyConfig:
         for name in ("iterations", "batch_size", "pretrain_images", "pretrain_epochs"):
             if getattr(self, name) < 1:
                 raise ValueError(f"policy.{name} must be >= 1, got {getattr(self, name)}")
+        if self.pretrain_patience < 0:
+            raise ValueError(f"policy.pretrain_patience must be >= 0, got "
+                             f"{self.pretrain_patience}")
         if not self.learning_rate > 0:
             raise ValueError(f"policy.learning_rate must be > 0, got {self.learning_rate}")
+        try:
+            resolve_device(self.device)
+        except ValueError as err:
+            raise ValueError(f"policy.device: {err}") from None
         if self.pretrain_random_shapes < 0:
             raise ValueError(f"policy.pretrain_random_shapes must be >= 0, got "
                              f"{self.pretrain_random_shapes}")
@@ -266,9 +280,10 @@ class RunConfig:
         return self.sampling_workers or usable_cores()
 
     @property
-    def pretraining(self) -> tuple[DistanceDataConfig, int, int, str]:
-        """The regressor pretraining of this run: data set, epochs, seed and targets."""
+    def pretraining(self) -> Pretraining:
+        """The regressor pretraining of this run: data set, epochs, seed, targets, patience."""
         from pipelines.pretrain.data import DistanceDataConfig
+        from pipelines.pretrain.regressor import Pretraining
 
         p = self.policy
         seed = self.seed if p.pretrain_seed is None else p.pretrain_seed
@@ -276,7 +291,8 @@ class RunConfig:
                                   seed=seed, object_colors=p.pretrain_object_colors,
                                   object_scale=p.pretrain_object_scale,
                                   random_shapes=p.pretrain_random_shapes)
-        return data, p.pretrain_epochs, seed, p.pretrain_targets
+        return Pretraining(data, p.pretrain_epochs, seed, p.pretrain_targets,
+                           p.pretrain_patience, p.device)
 
     @property
     def network(self) -> CNNPolicyConfig:

@@ -120,9 +120,7 @@ def pretrained_regressor(config: RunConfig, progress: bool = True) -> nn.Module:
     """The run's pretrained distance regressor (trained and cached on first use)."""
     from pipelines.pretrain.regressor import load_or_train_regressor
 
-    data, epochs, seed, targets = config.pretraining
-    return load_or_train_regressor(data, epochs, seed, targets, progress,
-                                   workers=config.workers)
+    return load_or_train_regressor(config.pretraining, progress, workers=config.workers)
 
 
 def make_policy_opt(config: RunConfig, agent: GraspAgent, progress: bool = False
@@ -136,6 +134,7 @@ def make_policy_opt(config: RunConfig, agent: GraspAgent, progress: bool = False
     opt_config = TorchPolicyOptConfig(iterations=config.policy.iterations,
                                       batch_size=config.policy.batch_size,
                                       learning_rate=config.policy.learning_rate,
+                                      device=config.policy.device,
                                       excluded_obs_indices=tuple(range(n_image)),
                                       seed=config.seed, progress=progress)
     directions = agent.posture_shift_directions()

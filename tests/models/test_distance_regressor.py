@@ -58,3 +58,19 @@ def test_train_regressor_rejects_bad_shapes():
         train_regressor(images, targets[:, :2], epochs=1, progress=False)
     with pytest.raises(ValueError, match="no training images"):
         train_regressor(images, targets, epochs=1, val_fraction=1.0, progress=False)
+
+
+def test_early_stopping_keeps_the_best_epoch_and_stops_after_the_patience():
+    images, targets = square_images(96, seed=2)
+    model, history = train_regressor(images, targets, epochs=60, batch_size=16, seed=1,
+                                     val_fraction=0.25, lr=3e-3, progress=False, patience=2)
+    errors = history["val_error"]
+    best = int(history["best_epoch"][0])
+    assert len(errors) < 60 and best == int(np.argmin(errors))
+    assert len(errors) == best + 3  # two epochs without a lower error, then it stopped
+    val = np.random.default_rng(1).permutation(96)[:24]  # train_regressor's held-out split
+    x = torch.as_tensor(images[val]).permute(0, 3, 1, 2).float() / 255
+    with torch.no_grad():
+        pred = model(x).numpy()
+    error = np.linalg.norm((pred - targets[val]).reshape(-1, 1, 3), axis=2).mean()
+    assert error == pytest.approx(errors[best], rel=1e-5)  # the best epoch's weights

@@ -18,19 +18,21 @@ def private_cache(tmp_path, monkeypatch):
 
 
 def test_load_or_train_caches_the_regressor(monkeypatch):
-    model = pretrain.load_or_train_regressor(DATA, epochs=1, seed=0, progress=False)
-    path = pretrain.pretrained_conv_path(DATA, epochs=1, seed=0)
+    setting = pretrain.Pretraining(DATA, epochs=1, seed=0)
+    model = pretrain.load_or_train_regressor(setting, progress=False)
+    path = pretrain.pretrained_conv_path(setting)
     assert path.exists() and "cache" in str(path)
 
     def no_training(*args, **kwargs):
         raise AssertionError("trained again instead of loading the cached regressor")
 
     monkeypatch.setattr(pretrain, "train_distance_regressor", no_training)
-    cached = pretrain.load_or_train_regressor(DATA, epochs=1, seed=0, progress=False)
+    cached = pretrain.load_or_train_regressor(setting, progress=False)
     image = torch.rand(2, 3, 32, 32)
     with torch.no_grad():
         torch.testing.assert_close(cached(image), model(image), rtol=0, atol=0)
-    assert pretrain.pretrained_conv_path(DATA, epochs=2, seed=0) != path
+    assert pretrain.pretrained_conv_path(pretrain.Pretraining(DATA, epochs=2, seed=0)) != path
+    assert pretrain.pretrained_conv_path(pretrain.Pretraining(DATA, 1, 0, patience=3)) != path
     policy = CNNPolicy(CNNPolicyConfig(image_size=32))
     policy.load_conv_from(cached)
     torch.testing.assert_close(policy.feature_points(image), model.trunk(image))
