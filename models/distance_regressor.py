@@ -74,7 +74,7 @@ def _point_error(pred: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
 def train_regressor(images: np.ndarray, targets: np.ndarray, epochs: int, batch_size: int = 32,
                     lr: float = 1e-3, seed: int = 0, val_fraction: float = 0.1,
                     progress: bool = True, filters: int = 32, patience: int = 0,
-                    device: str | torch.device = "cpu",
+                    min_improvement: float = 0.0, device: str | torch.device = "cpu",
                     ) -> tuple[DistanceRegressor, dict[str, list[float]]]:
     """Train a :class:`DistanceRegressor`: images -> points (Beltran-Hernandez et al. §III-B).
 
@@ -85,9 +85,9 @@ def train_regressor(images: np.ndarray, targets: np.ndarray, epochs: int, batch_
     as it was).
 
     With ``patience`` (and held-out images), training stops once the validation point error
-    has not fallen for ``patience`` epochs, and the model returned holds the weights of the
-    epoch with the lowest one (early stopping on a held-out set, Prechelt 1998, "Early
-    stopping — but when?").
+    has not fallen by more than the share ``min_improvement`` for ``patience`` epochs, and
+    the model returned holds the weights of the epoch with the lowest one (early stopping on
+    a held-out set, Prechelt 1998, "Early stopping — but when?").
 
     Args:
         images: (N, H, W, 3) uint8 camera frames.
@@ -99,8 +99,10 @@ def train_regressor(images: np.ndarray, targets: np.ndarray, epochs: int, batch_
         val_fraction: Share of images held out (at least one image when > 0).
         progress: Show a tqdm bar over the epochs.
         filters: Filters per conv layer.
-        patience: Epochs without a lower validation error before training stops; 0: train
-            all ``epochs``.
+        patience: Epochs without progress in the validation error before training stops; 0:
+            train all ``epochs``.
+        min_improvement: Share by which an epoch must lower the validation error of the last
+            epoch that progressed to count as progress (0: any decrease).
         device: Where the training runs (the model returned is on the CPU); the batch order
             does not depend on it.
 
@@ -121,8 +123,9 @@ def train_regressor(images: np.ndarray, targets: np.ndarray, epochs: int, batch_
     n_val = max(1, round(val_fraction * n)) if val_fraction > 0 else 0
     if n - n_val < 1:
         raise ValueError(f"no training images left: {n} images, val_fraction={val_fraction}")
-    if patience < 0:
-        raise ValueError(f"patience must be >= 0, got {patience}")
+    if patience < 0 or not 0.0 <= min_improvement < 1.0:
+        raise ValueError(f"need patience >= 0 and 0 <= min_improvement < 1, got {patience} and "
+                         f"{min_improvement}")
     order = np.random.default_rng(seed).permutation(n)
     val_idx, train_idx = order[:n_val], order[n_val:]
     pixels = torch.as_tensor(images)  # uint8 (N, H, W, 3); batches are converted on the fly
@@ -141,6 +144,7 @@ def train_regressor(images: np.ndarray, targets: np.ndarray, epochs: int, batch_
     history: dict[str, list[float]] = {"train_loss": [], "val_loss": [], "train_error": [],
                                        "val_error": []}
     best: tuple[float, int, dict[str, torch.Tensor]] | None = None
+    reference, progress_epoch = float("inf"), 0  # the error of the last epoch that progressed
     train_t = torch.as_tensor(train_idx)
     bar = tqdm(range(epochs), desc="pretrain regressor", unit="epoch",
                disable=None if progress else True)
@@ -170,7 +174,9 @@ def train_regressor(images: np.ndarray, targets: np.ndarray, epochs: int, batch_
             if patience:
                 if best is None or val_error < best[0]:
                     best = (val_error, epoch, copy.deepcopy(model.state_dict()))
-                elif epoch - best[1] >= patience:
+                if val_error < reference * (1.0 - min_improvement):
+                    reference, progress_epoch = val_error, epoch
+                elif epoch - progress_epoch >= patience:
                     break
     history["best_epoch"] = [len(history["train_loss"]) - 1 if best is None else best[1]]
     if best is not None:

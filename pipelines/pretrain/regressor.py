@@ -79,18 +79,22 @@ class Pretraining:
     targets: str = "gripper_object"
     """What the regressor predicts (see :data:`TARGETS`)."""
     patience: int = 0
-    """Stop after this many epochs without a lower validation error, and keep the best
-    epoch's weights (see :func:`models.train_regressor`); 0: train all ``epochs``."""
+    """Stop after this many epochs without progress in the validation error, and keep the
+    best epoch's weights (see :func:`models.train_regressor`); 0: train all ``epochs``."""
+    min_improvement: float = 0.0
+    """Share by which the validation error must fall to count as progress."""
     device: str = "auto"
     """Where the training runs (:func:`gps.utils.numerics.resolve_device`); not part of the
     cache key."""
 
 
 def train_distance_regressor(pretraining: Pretraining, progress: bool = True, workers: int = 1,
+                             timings: dict[str, float] | None = None,
                              ) -> tuple[DistanceRegressor, dict[str, list[float]]]:
     """Generate (or load from the cache) the data set and train a regressor on it.
 
     ``workers`` processes render the data set's missing chunks (the data do not depend on it).
+    ``timings``, if given, receives the seconds of each part (``dataset_s``, ``regressor_s``).
 
     Returns:
         The trained regressor and its history (see :func:`models.train_regressor`); the
@@ -98,15 +102,20 @@ def train_distance_regressor(pretraining: Pretraining, progress: bool = True, wo
         the true object points on the held-out images for the weights returned.
     """
     p = pretraining
+    tic = time.perf_counter()
     dataset = generate_distance_dataset(p.data, progress=progress, workers=workers)
+    rendered = time.perf_counter()
     log_line(f"distance regressor: training up to {p.epochs} epochs on {len(dataset.images)} "
              f"images ({p.targets} targets"
              + (f", stopping after {p.patience} without progress)" if p.patience else ")"))
     y = regression_targets(dataset.labels, p.targets).astype("float32")
     model, history = train_regressor(dataset.images, y, epochs=p.epochs, seed=p.seed,
                                      progress=progress, patience=p.patience,
+                                     min_improvement=p.min_improvement,
                                      device=resolve_device(p.device))
     history["val_object_error"] = [_object_error(model, dataset, p.targets, p.seed)]
+    if timings is not None:
+        timings.update(dataset_s=rendered - tic, regressor_s=time.perf_counter() - rendered)
     return model, history
 
 
@@ -134,12 +143,13 @@ def pretrained_conv_path(pretraining: Pretraining, root: Path | None = None) -> 
     settings = {"data": dataset_key(p.data), "epochs": p.epochs, "seed": p.seed,
                 "targets": p.targets}
     if p.patience:
-        settings["patience"] = p.patience
+        settings.update(patience=p.patience, min_improvement=p.min_improvement)
     return (root or cache_dir("pretrained")) / f"regressor-{content_key(settings)}.pt"
 
 
 def load_or_train_regressor(pretraining: Pretraining | None = None, progress: bool = True,
-                            root: Path | None = None, workers: int = 1) -> DistanceRegressor:
+                            root: Path | None = None, workers: int = 1,
+                            timings: dict[str, float] | None = None) -> DistanceRegressor:
     """The regressor of ``pretraining``: loaded if cached, else trained and cached.
 
     Args:
@@ -147,6 +157,8 @@ def load_or_train_regressor(pretraining: Pretraining | None = None, progress: bo
         progress: Show progress bars while generating and training.
         root: Cache folder of the regressor (default ``cache_dir("pretrained")``).
         workers: Processes that render the data set if it is not cached.
+        timings: Receives the seconds of the data set and the training when they run
+            (see :func:`train_distance_regressor`).
 
     Returns:
         The regressor in eval mode; pass it to ``CNNPolicy.load_conv_from``.
@@ -156,7 +168,7 @@ def load_or_train_regressor(pretraining: Pretraining | None = None, progress: bo
     if path.exists():
         return load_regressor(path)
     tic = time.perf_counter()
-    model, history = train_distance_regressor(pretraining, progress, workers)
+    model, history = train_distance_regressor(pretraining, progress, workers, timings)
     epochs = len(history["train_loss"])
     log_line(f"distance regressor: held-out object error "
              f"{1000 * history['val_object_error'][-1]:.1f} mm after {epochs} epochs "

@@ -151,9 +151,12 @@ class PolicyConfig:
     """Images of the regressor's data set."""
     pretrain_epochs: int = 60
     """Most regressor training epochs."""
-    pretrain_patience: int = 8
-    """Stop the regressor's training after this many epochs without a lower validation
-    error, keeping the best epoch's weights; 0: train all ``pretrain_epochs``."""
+    pretrain_patience: int = 10
+    """Stop the regressor's training after this many epochs in which the held-out error fell
+    by less than ``pretrain_min_improvement``, keeping the best epoch's weights; 0: train all
+    ``pretrain_epochs``."""
+    pretrain_min_improvement: float = 0.0
+    """Share by which the regressor's held-out error must fall to count as progress."""
     pretrain_targets: Literal["gripper_object", "object", "object_relative"] = "object"
     """What the regressor predicts (``pipelines.pretrain.regressor.TARGETS``):
     ``gripper_object`` (Beltran-Hernandez et al.), ``object`` or ``object_relative``."""
@@ -176,9 +179,10 @@ class PolicyConfig:
         for name in ("iterations", "batch_size", "pretrain_images", "pretrain_epochs"):
             if getattr(self, name) < 1:
                 raise ValueError(f"policy.{name} must be >= 1, got {getattr(self, name)}")
-        if self.pretrain_patience < 0:
-            raise ValueError(f"policy.pretrain_patience must be >= 0, got "
-                             f"{self.pretrain_patience}")
+        if self.pretrain_patience < 0 or not 0.0 <= self.pretrain_min_improvement < 1.0:
+            raise ValueError(f"policy.pretrain_patience must be >= 0 and "
+                             f"policy.pretrain_min_improvement in [0, 1), got "
+                             f"{self.pretrain_patience} and {self.pretrain_min_improvement}")
         if not self.learning_rate > 0:
             raise ValueError(f"policy.learning_rate must be > 0, got {self.learning_rate}")
         try:
@@ -292,7 +296,7 @@ class RunConfig:
                                   object_scale=p.pretrain_object_scale,
                                   random_shapes=p.pretrain_random_shapes)
         return Pretraining(data, p.pretrain_epochs, seed, p.pretrain_targets,
-                           p.pretrain_patience, p.device)
+                           p.pretrain_patience, p.pretrain_min_improvement, p.device)
 
     @property
     def network(self) -> CNNPolicyConfig:

@@ -98,11 +98,11 @@ def make_agents(config: RunConfig, world: GraspWorld) -> tuple[GraspAgent, Grasp
     return agent(False), agent(True)
 
 
-def _network_factory(config: RunConfig, progress: bool):
+def _network_factory(config: RunConfig, progress: bool, timings: dict[str, float] | None):
     def factory(dO: int, dU: int) -> nn.Module:
         cnn = CNNPolicy(config.network)
         if config.policy.pretrained_conv:
-            regressor = pretrained_regressor(config, progress)
+            regressor = pretrained_regressor(config, progress, timings)
             cnn.load_conv_from(regressor)
             if config.network.object_points:
                 from pipelines.pretrain.regressor import OBJECT_ROWS
@@ -116,15 +116,20 @@ def _network_factory(config: RunConfig, progress: bool):
     return factory
 
 
-def pretrained_regressor(config: RunConfig, progress: bool = True) -> nn.Module:
-    """The run's pretrained distance regressor (trained and cached on first use)."""
+def pretrained_regressor(config: RunConfig, progress: bool = True,
+                         timings: dict[str, float] | None = None) -> nn.Module:
+    """The run's pretrained distance regressor (trained and cached on first use).
+
+    ``timings`` receives the seconds of the data set and the training when they run.
+    """
     from pipelines.pretrain.regressor import load_or_train_regressor
 
-    return load_or_train_regressor(config.pretraining, progress, workers=config.workers)
+    return load_or_train_regressor(config.pretraining, progress, workers=config.workers,
+                                   timings=timings)
 
 
-def make_policy_opt(config: RunConfig, agent: GraspAgent, progress: bool = False
-                    ) -> TorchPolicyOpt:
+def make_policy_opt(config: RunConfig, agent: GraspAgent, progress: bool = False,
+                    timings: dict[str, float] | None = None) -> TorchPolicyOpt:
     """The S-step optimiser of the CNN policy on ``agent``'s observations.
 
     The conv layers (and the object head) start from the distance regressor; with
@@ -142,7 +147,7 @@ def make_policy_opt(config: RunConfig, agent: GraspAgent, progress: bool = False
     if config.policy.posture_augmentation and directions is not None:
         shift = ObservationShift(directions, np.asarray(config.placement.posture_error))
     return TorchPolicyOpt(opt_config, agent.dO, GraspWorld.dU,
-                          _network_factory(config, progress), shift)
+                          _network_factory(config, progress, timings), shift)
 
 
 class TrainingSetup(NamedTuple):
@@ -163,14 +168,17 @@ class TrainingSetup(NamedTuple):
     policy_opt: TorchPolicyOpt
 
 
-def setup_training(config: RunConfig, world: GraspWorld, progress: bool = False
-                   ) -> TrainingSetup:
-    """World → cost, agents, initial controllers and the policy optimiser of a run."""
+def setup_training(config: RunConfig, world: GraspWorld, progress: bool = False,
+                   timings: dict[str, float] | None = None) -> TrainingSetup:
+    """World → cost, agents, initial controllers and the policy optimiser of a run.
+
+    ``timings`` receives the seconds of the regressor's data set and training if they run.
+    """
     T, dU = config.world.episode_steps, GraspWorld.dU
     state_agent, image_agent = make_agents(config, world)
     initial = [init_lqr(world.reset(m), T, dU, config.init) for m in range(len(world.conditions))]
     return TrainingSetup(build_cost(config), state_agent, image_agent, initial,
-                         make_policy_opt(config, image_agent, progress))
+                         make_policy_opt(config, image_agent, progress, timings))
 
 
 def make_stage_algorithm(config: RunConfig, stage: int, agent: Any, setup: TrainingSetup,
@@ -216,119 +224,187 @@ def train(config: RunConfig, out: Path, resume: bool = False, progress: bool = T
 
 
 def _train(config: RunConfig, out: Path, resume: bool, progress: bool) -> Path | None:
-    checkpoint_path = out / "checkpoint.pt"
+    """The run top to bottom: open it, set it up, the two stages, the evaluation."""
+    started = time.perf_counter()
+    world, state = _open_run(config, out, resume)
+    phases: dict[str, float] = {}
+    try:
+        torch.manual_seed(config.seed)
+        setup = setup_training(config, world, progress, phases)
+    except BaseException:
+        world.close()
+        raise
+    try:
+        run = _Run(config, out, setup, _condition_names(config), progress)
+        if state is not None:
+            run.resume(state)
+        with_policy = trains_policy(config)
+        stages = [setup.state_agent, setup.image_agent if with_policy else setup.state_agent]
+        controllers, priors = setup.initial, None
+        for s, agent in enumerate(stages):
+            tic = time.perf_counter()
+            algorithm = run.stage(s, agent, controllers, priors)
+            phases[f"stage{s + 1}_s"] = time.perf_counter() - tic
+            if isinstance(agent, ParallelGraspAgent) and agent is not stages[-1]:
+                agent.close()  # the last stage's agent serves the evaluation
+            controllers, priors = algorithm.controllers, algorithm.dynamics_priors
+        tic = time.perf_counter()
+        policy_path = run.evaluate(stages[-1], controllers if not with_policy else None)
+        phases["evaluation_s"] = time.perf_counter() - tic
+    finally:
+        for agent in (setup.state_agent, setup.image_agent):
+            if isinstance(agent, ParallelGraspAgent):
+                agent.close()
+        world.close()
+    phases["total_s"] = time.perf_counter() - started
+    atomic_write_text(out / "timings.json", json.dumps({k: round(v, 2)
+                                                        for k, v in phases.items()}, indent=2))
+    log_line("phases: " + ", ".join(f"{k[:-2].replace('_', ' ')} {v:.0f} s"
+                                    for k, v in phases.items()))
+    return policy_path
+
+
+def _open_run(config: RunConfig, out: Path, resume: bool
+              ) -> tuple[GraspWorld, dict[str, Any] | None]:
+    """The run's world and, when resuming, its checkpoint (the run directory checked)."""
     world = GraspWorld(config.world, config.conditions())
     try:
         check_reach(config, world)
         resuming = prepare_run_dir(out, config, resume)
-        state = load_checkpoint(checkpoint_path) if resuming else None
+        return world, load_checkpoint(out / "checkpoint.pt") if resuming else None
     except BaseException:
         world.close()
         raise
-    torch.manual_seed(config.seed)
 
-    setup = setup_training(config, world, progress)
-    state_agent, image_agent, policy_opt = setup.state_agent, setup.image_agent, setup.policy_opt
 
-    with_policy = trains_policy(config)
-    stages = [("stage1", config.stage1, state_agent),
-              ("stage2", config.stage2, image_agent if with_policy else state_agent)]
-    records: list[dict[str, Any]] = []
-    start = {"stage": 0, "iteration": 0}
-    controllers = setup.initial
-    priors = None
-    algorithm = None
-    if state is not None:
+def _condition_names(config: RunConfig) -> list[str]:
+    """Log and plot labels of the conditions: the object, and its position with several."""
+    return [object_label(c.object) + (f"@{i % len(config.positions)}"
+                                      if len(config.positions) > 1 else "")
+            for i, c in enumerate(config.conditions())]
+
+
+class _Run:
+    """The state a run carries from one step to the next: records, checkpoint, resumption."""
+
+    def __init__(self, config: RunConfig, out: Path, setup: TrainingSetup, names: list[str],
+                 progress: bool):
+        self.config, self.out, self.setup, self.names = config, out, setup, names
+        self.progress = progress
+        self.checkpoint = out / "checkpoint.pt"
+        self.records: list[dict[str, Any]] = []
+        self.start = {"stage": 0, "iteration": 0}
+        self.state: dict[str, Any] | None = None
+
+    def resume(self, state: dict[str, Any]) -> None:
+        """Continue from a checkpoint: its records now, its algorithm state at its stage."""
         try:
-            start = {"stage": int(state["stage"]), "iteration": int(state["iteration"])}
-            records = list(state["records"])
+            self.start = {"stage": int(state["stage"]), "iteration": int(state["iteration"])}
+            self.records = list(state["records"])
         except (KeyError, TypeError, ValueError) as err:
-            raise CheckpointError(f"{checkpoint_path} is not a training checkpoint of this "
+            raise CheckpointError(f"{self.checkpoint} is not a training checkpoint of this "
                                   f"version of gps-grasp (no {err})") from err
-        _write_metrics(out, records)
-    names = [object_label(c.object) + (f"@{i % len(config.positions)}"
-                                       if len(config.positions) > 1 else "")
-             for i, c in enumerate(config.conditions())]
+        self.state = state
+        _write_metrics(self.out, self.records)
 
-    for s, (name, stage, agent) in enumerate(stages):
-        if s < start["stage"]:
-            continue
+    def stage(self, s: int, agent: GraspAgent, controllers: list[LinearGaussianController],
+              priors: Any) -> GPSAlgorithm:
+        """Stage ``s`` (0 or 1) from ``controllers``: its iterations, each checkpointed."""
+        config = self.config
+        name, stage = f"stage{s + 1}", (config.stage1, config.stage2)[s]
+        bar = tqdm(total=stage.iterations * stage.samples_per_iteration, desc=f"{name} rollouts",
+                   unit="rollout", disable=None if self.progress else True, leave=False)
+        algorithm = make_stage_algorithm(config, s, _ProgressAgent(agent, bar), self.setup,
+                                         controllers)
+        if s < self.start["stage"]:
+            bar.close()
+            return algorithm  # finished before the checkpoint: its controllers are loaded later
         log_line(f"{name}: {stage.algorithm}, up to {stage.iterations} iterations of "
                  f"{stage.samples_per_iteration} rollouts"
                  + (", the CNN sees the image" if agent.images else ", state only"))
-        bar = tqdm(total=stage.iterations * stage.samples_per_iteration, desc=f"{name} rollouts",
-                   unit="rollout", disable=None if progress else True, leave=False)
-        wrapped = _ProgressAgent(agent, bar)
-        algorithm = make_stage_algorithm(config, s, wrapped, setup, controllers)
         if priors is not None:
             algorithm.dynamics_priors = priors
-        first = 0
-        if state is not None and s == start["stage"]:
-            try:
-                algorithm.load_state_dict(state["algorithm"])
-            except (KeyError, TypeError, ValueError, RuntimeError) as err:
-                raise CheckpointError(f"{checkpoint_path} does not match this run's algorithm "
-                                      f"and networks ({type(err).__name__}: "
-                                      f"{str(err).splitlines()[0][:160]})") from err
-            first = start["iteration"]
-            state = None
+        first = self._restore(algorithm, s)
         bar.update(first * stage.samples_per_iteration)
         for it in range(first, stage.iterations):
-            if _reached(records, name, stage.target_success):
+            if _reached(self.records, name, stage.target_success):
                 break
-            tic, render_before = time.perf_counter(), agent.render_seconds
-            info = algorithm.iteration()
-            timings = dict(algorithm.last_timings)
-            timings["rendering"] = agent.render_seconds - render_before
-            timings["sampling"] -= timings["rendering"]
-            record = {"stage": name, "iteration": it, "wall_s": time.perf_counter() - tic,
-                      "cost": info.sample_cost.tolist(), "success": info.success_rate.tolist(),
-                      "step_mult": info.step_mult.tolist(), "kl": info.kl.tolist(),
-                      "eta": info.eta.tolist(), **{f"{k}_s": v for k, v in timings.items()}}
-            if agent.images and config.evaluation.policy_trials > 0:
-                tic = time.perf_counter()
-                record["policy_success"] = _policy_success(config, policy_opt, agent, s, it)
-                record["policy_evaluation_s"] = time.perf_counter() - tic
-            records.append(record)
-            # the stage's algorithm state after iteration ``it``: a resumed run rebuilds this
-            # stage's algorithm, loads it and goes on with iteration ``it + 1``. The metrics
-            # file is rewritten from the checkpoint's records, so a kill between the two
-            # writes leaves nothing a resume does not repair.
-            save_checkpoint(checkpoint_path, {"stage": s, "iteration": it + 1,
-                                              "records": records,
-                                              "algorithm": algorithm.state_dict()})
-            _write_metrics(out, records)
-            log_line(iteration_line(record, stage.iterations, names))
+            self._iteration(algorithm, agent, s, it)
         bar.close()
-        if isinstance(agent, ParallelGraspAgent) and agent is not stages[-1][2]:
-            agent.close()  # the last stage's agent serves the evaluation
-        controllers = algorithm.controllers
-        priors = algorithm.dynamics_priors
+        return algorithm
 
-    evaluation = config.evaluation
-    placement = evaluation.placement or config.placement
-    if with_policy:
-        policy_path: Path | None = save_policy(out / "policy.pt", policy_opt, config)
-        results = evaluate_policy(policy_opt.policy, image_agent, evaluation.trials, placement,
-                                  seed=config.seed, progress=progress)
-        results["policy"] = "cnn"
-    else:
-        log_line(f"no stage trains the CNN ({config.stage1.algorithm}, "
-                 f"{config.stage2.algorithm}): evaluating the local controllers")
-        policy_path = None
-        results = evaluate_policy(list(controllers), state_agent, evaluation.trials, placement,
-                                  seed=config.seed, progress=progress)
-        results["policy"] = "local controllers"
-    atomic_write_text(out / "evaluation.json", json.dumps(results, indent=2))
-    log_line("evaluation: " + ", ".join(
-        f"{n} {c['success_rate']:.0%}" for n, c in zip(names, results["conditions"], strict=True))
-        + f" ({evaluation.trials} trials each)")
-    plot_learning_curve(records, out / "learning_curve.png", names)
-    for agent in (state_agent, image_agent):
-        if isinstance(agent, ParallelGraspAgent):
-            agent.close()
-    world.close()
-    return policy_path
+    def _restore(self, algorithm: GPSAlgorithm, s: int) -> int:
+        """Load the checkpoint's algorithm state into stage ``s``'s; the first iteration to run."""
+        if self.state is None or s != self.start["stage"]:
+            return 0
+        try:
+            algorithm.load_state_dict(self.state["algorithm"])
+        except (KeyError, TypeError, ValueError, RuntimeError) as err:
+            raise CheckpointError(f"{self.checkpoint} does not match this run's algorithm "
+                                  f"and networks ({type(err).__name__}: "
+                                  f"{str(err).splitlines()[0][:160]})") from err
+        self.state = None
+        return self.start["iteration"]
+
+    def _iteration(self, algorithm: GPSAlgorithm, agent: GraspAgent, s: int, it: int) -> None:
+        """One iteration: run it, record it, checkpoint it, log it."""
+        config, stage = self.config, (self.config.stage1, self.config.stage2)[s]
+        tic, render_before = time.perf_counter(), agent.render_seconds
+        info = algorithm.iteration()
+        timings = dict(algorithm.last_timings)
+        timings["rendering"] = agent.render_seconds - render_before
+        timings["sampling"] -= timings["rendering"]
+        record = {"stage": f"stage{s + 1}", "iteration": it,
+                  "wall_s": time.perf_counter() - tic,
+                  "cost": info.sample_cost.tolist(), "success": info.success_rate.tolist(),
+                  "step_mult": info.step_mult.tolist(), "kl": info.kl.tolist(),
+                  "eta": info.eta.tolist(), **{f"{k}_s": v for k, v in timings.items()}}
+        if agent.images and config.evaluation.policy_trials > 0:
+            tic = time.perf_counter()
+            record["policy_success"] = _policy_success(config, self.setup.policy_opt, agent, s,
+                                                       it)
+            record["policy_evaluation_s"] = time.perf_counter() - tic
+        self.records.append(record)
+        # the stage's algorithm state after iteration ``it``: a resumed run rebuilds this
+        # stage's algorithm, loads it and goes on with iteration ``it + 1``. The metrics
+        # file is rewritten from the checkpoint's records, so a kill between the two
+        # writes leaves nothing a resume does not repair.
+        save_checkpoint(self.checkpoint, {"stage": s, "iteration": it + 1,
+                                          "records": self.records,
+                                          "algorithm": algorithm.state_dict()})
+        _write_metrics(self.out, self.records)
+        log_line(iteration_line(record, stage.iterations, self.names))
+
+    def evaluate(self, agent: GraspAgent,
+                 controllers: list[LinearGaussianController] | None) -> Path | None:
+        """Save and evaluate the CNN (or, with ``controllers``, the local controllers).
+
+        Returns:
+            The path of ``policy.pt``, or None when the local controllers were evaluated.
+        """
+        config, out = self.config, self.out
+        evaluation = config.evaluation
+        placement = evaluation.placement or config.placement
+        if controllers is None:
+            policy_opt = self.setup.policy_opt
+            policy_path: Path | None = save_policy(out / "policy.pt", policy_opt, config)
+            results = evaluate_policy(policy_opt.policy, agent, evaluation.trials, placement,
+                                      seed=config.seed, progress=self.progress)
+            results["policy"] = "cnn"
+        else:
+            log_line(f"no stage trains the CNN ({config.stage1.algorithm}, "
+                     f"{config.stage2.algorithm}): evaluating the local controllers")
+            policy_path = None
+            results = evaluate_policy(list(controllers), agent, evaluation.trials, placement,
+                                      seed=config.seed, progress=self.progress)
+            results["policy"] = "local controllers"
+        atomic_write_text(out / "evaluation.json", json.dumps(results, indent=2))
+        log_line("evaluation: " + ", ".join(
+            f"{n} {c['success_rate']:.0%}"
+            for n, c in zip(self.names, results["conditions"], strict=True))
+            + f" ({evaluation.trials} trials each)")
+        plot_learning_curve(self.records, out / "learning_curve.png", self.names)
+        return policy_path
 
 
 def check_reach(config: RunConfig, world: GraspWorld) -> None:

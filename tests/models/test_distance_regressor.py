@@ -74,3 +74,20 @@ def test_early_stopping_keeps_the_best_epoch_and_stops_after_the_patience():
         pred = model(x).numpy()
     error = np.linalg.norm((pred - targets[val]).reshape(-1, 1, 3), axis=2).mean()
     assert error == pytest.approx(errors[best], rel=1e-5)  # the best epoch's weights
+
+
+def test_progress_must_beat_the_minimum_improvement():
+    images, targets = square_images(96, seed=2)
+    kwargs = dict(epochs=60, batch_size=16, seed=1, val_fraction=0.25, lr=3e-3, progress=False,
+                  patience=2)
+    _, strict = train_regressor(images, targets, **kwargs)
+    _, coarse = train_regressor(images, targets, min_improvement=0.2, **kwargs)
+    errors = coarse["val_error"]
+    assert errors == strict["val_error"][:len(errors)]  # the same epochs, stopped sooner
+    assert len(errors) < len(strict["val_error"])
+    progress = [0]  # epochs that lowered the last progressing one's error by over 20 %
+    for epoch, error in enumerate(errors[1:], start=1):
+        if error < 0.8 * errors[progress[-1]]:
+            progress.append(epoch)
+    assert len(errors) == progress[-1] + 3
+    assert int(coarse["best_epoch"][0]) == int(np.argmin(errors))

@@ -19,7 +19,9 @@ def private_cache(tmp_path, monkeypatch):
 
 def test_load_or_train_caches_the_regressor(monkeypatch):
     setting = pretrain.Pretraining(DATA, epochs=1, seed=0)
-    model = pretrain.load_or_train_regressor(setting, progress=False)
+    timings = {}
+    model = pretrain.load_or_train_regressor(setting, progress=False, timings=timings)
+    assert set(timings) == {"dataset_s", "regressor_s"} and min(timings.values()) > 0
     path = pretrain.pretrained_conv_path(setting)
     assert path.exists() and "cache" in str(path)
 
@@ -27,7 +29,9 @@ def test_load_or_train_caches_the_regressor(monkeypatch):
         raise AssertionError("trained again instead of loading the cached regressor")
 
     monkeypatch.setattr(pretrain, "train_distance_regressor", no_training)
-    cached = pretrain.load_or_train_regressor(setting, progress=False)
+    timings = {}
+    cached = pretrain.load_or_train_regressor(setting, progress=False, timings=timings)
+    assert timings == {}  # loaded: nothing was rendered or trained
     image = torch.rand(2, 3, 32, 32)
     with torch.no_grad():
         torch.testing.assert_close(cached(image), model(image), rtol=0, atol=0)

@@ -28,6 +28,11 @@ def test_run_directory_holds_config_metrics_curve_and_policy(tmp_path, tiny_conf
     obs = np.random.default_rng(0).uniform(0, 1, (2, 1, policy.dO))
     mu, sigma = policy.prob(obs)
     assert mu.shape == (2, 1, 7) and np.all(np.isfinite(mu))
+    phases = json.loads((out / "timings.json").read_text())
+    assert set(phases) == {"stage1_s", "stage2_s", "evaluation_s", "total_s"}  # no regressor
+    stage_s = {s: sum(r["wall_s"] for r in lines if r["stage"] == s) for s in ("stage1", "stage2")}
+    assert phases["stage1_s"] >= stage_s["stage1"] and phases["stage2_s"] >= stage_s["stage2"]
+    assert phases["total_s"] >= sum(v for k, v in phases.items() if k != "total_s") - 0.05
     with pytest.raises(RunDirError, match="already holds a run"):
         train(tiny_config(), out, progress=False)
 
