@@ -2,9 +2,9 @@
 
 :class:`ParallelGraspAgent` is a :class:`~envs.agent.GraspAgent` (its own world serves the
 noise-free rollouts of evaluations) whose :meth:`~ParallelGraspAgent.sample_batch` splits a
-batch of rollout requests into contiguous blocks, one per worker, block ``i`` always to worker
-``i``. Every worker builds the same world from the same configs, every request carries its own
-seed, and a world's episode does not depend on the episodes before it
+batch of rollout requests into one block per worker (every ``workers``-th request), block
+``i`` always to worker ``i``. Every worker builds the same world from the same configs, every
+request carries its own seed, and a world's episode does not depend on the episodes before it
 (:class:`~envs.world.GraspWorld`), so the samples are those of a serial agent whatever the
 number of workers (tested).
 
@@ -14,11 +14,10 @@ worker, on whatever cluster ``ray.init`` joined — the sweep's ``--backend ray`
 
 from __future__ import annotations
 
-import math
 import multiprocessing
 import traceback
 from collections.abc import Sequence
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -54,16 +53,45 @@ class _Replica:
         self.agent = _make_agent(*args)
 
     def run(self, block: list[tuple[Policy, int, int]],
-            noisy: bool) -> tuple[list[Sample], float]:
+            noisy: bool) -> tuple[list[_Packed], float]:
         """The samples of ``(policy, condition, seed)`` requests, and the time spent rendering."""
         before = self.agent.render_seconds
         samples = [self.agent.sample(policy, m, np.random.default_rng(seed), noisy)
                    for policy, m, seed in block]
-        return samples, self.agent.render_seconds - before
+        return [_pack(s, self.agent) for s in samples], self.agent.render_seconds - before
 
-    def evaluate(self, trials: list[Any]) -> list[Sample]:
+    def evaluate(self, trials: list[Any]) -> list[_Packed]:
         """:meth:`GraspAgent.evaluate` of the trials."""
-        return self.agent.evaluate(trials)
+        return [_pack(s, self.agent) for s in self.agent.evaluate(trials)]
+
+
+class _Packed(NamedTuple):
+    """A sample on its way back from a worker, its camera pixels as bytes again."""
+
+    X: np.ndarray
+    U: np.ndarray
+    pixels: np.ndarray | None
+    state: np.ndarray
+    success: bool
+
+
+def _pack(sample: Sample, agent: GraspAgent) -> _Packed:
+    """The sample with the image part of its observations as uint8 (a quarter of the bytes).
+
+    The observations hold ``pixel / 255`` in float32, so the pixel is ``round(o · 255)``
+    exactly and :func:`_unpack` gives back the same floats.
+    """
+    if not agent.images:
+        return _Packed(sample.X, sample.U, None, sample.obs, sample.success)
+    n = agent.dO - agent.state_dim
+    pixels = np.rint(sample.obs[:, :n] * 255.0).astype(np.uint8)
+    return _Packed(sample.X, sample.U, pixels, sample.obs[:, n:], sample.success)
+
+
+def _unpack(packed: _Packed) -> Sample:
+    obs = packed.state if packed.pixels is None else np.concatenate(
+        [packed.pixels.astype(np.float32) / 255.0, packed.state], axis=1)
+    return Sample(packed.X, packed.U, obs, packed.success)
 
 
 def _serve(connection: Any, args: tuple[Any, ...]) -> None:
@@ -118,22 +146,27 @@ class ParallelGraspAgent(GraspAgent):
         # the workers render side by side: their summed time over the worker count is the
         # share of this batch's wall time that went to rendering
         self.render_seconds += sum(r[1] for r in results) / max(1, len(results))
-        return [s for r in results for s in r[0]]
+        return [_unpack(s) for s in self._interleaved([r[0] for r in results])]
 
     def evaluate(self, trials: list[tuple[Policy, int, tuple[float, float],
                                           tuple[float, float, float]]]) -> list[Sample]:
         """:meth:`GraspAgent.evaluate` in the workers: the samples of a serial agent."""
         results = self._map("evaluate", [(block,) for block in self._blocks(trials)])
-        return [sample for block in results for sample in block]
+        return [_unpack(sample) for sample in self._interleaved(results)]
 
     def _blocks(self, items: list[Any]) -> list[list[Any]]:
-        """Contiguous blocks, one per worker.
+        """One block per worker: every ``workers``-th item.
 
-        An empty list still makes one block, so an empty batch starts the workers (and a
-        caller can start them untimed).
+        A batch ordered by condition then gives every block the same mix of conditions (and
+        of their costs). An empty list still makes one block, so an empty batch starts the
+        workers (and a caller can start them untimed).
         """
-        size = max(1, math.ceil(len(items) / self.workers))
-        return [items[i:i + size] for i in range(0, len(items), size)] or [[]]
+        return [items[k::self.workers] for k in range(min(self.workers, len(items)))] or [[]]
+
+    def _interleaved(self, blocks: list[list[Any]]) -> list[Any]:
+        """The blocks' results back in the order of the items (the inverse of :meth:`_blocks`)."""
+        return [blocks[i % len(blocks)][i // len(blocks)]
+                for i in range(sum(len(block) for block in blocks))]
 
     def _map(self, method: str, arguments: list[tuple[Any, ...]]) -> list[Any]:
         """Replica ``method`` (``run`` or ``evaluate``) of argument tuple i on worker i, in order.

@@ -31,6 +31,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="sampling-worker counts to time the iteration with (train)")
     parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                         help="override a value of the run config (train, efficiency)")
+    parser.add_argument("--whole-run", action="store_true",
+                        help="train: also train the config from an empty cache and again "
+                             "warm, and report each run's phases (~7 min)")
     eff = parser.add_argument_group("efficiency")
     eff.add_argument("--budget-multiplier", type=float,
                      help="baselines get this many times GPS's environment steps (default: "
@@ -86,6 +89,11 @@ def run(args: argparse.Namespace) -> int:
 
         result["train"] = run_train(args.config or "sphere_cylinder_cube",
                                     tuple(args.sampling_workers), tuple(args.set))
+        if args.whole_run:
+            from gps_cli.bench_train import run_whole
+
+            result["train"]["whole_run"] = run_whole(args.config or "sphere_cylinder_cube",
+                                                     tuple(args.set))
     if args.part in ("tactile", "all"):
         from gps_cli.bench_tactile import run_tactile
 

@@ -1,4 +1,4 @@
-"""``gps bench train``: one MDGPS iteration of a real run config, phase by phase.
+"""``gps bench train``: one MDGPS iteration of a real run config phase by phase, and whole runs.
 
 The iteration timed is MDGPS iteration 1 from the config's initial controllers (iteration 0
 trains the policy twice, once to make its first linearisation meaningful, so it is not the
@@ -7,20 +7,31 @@ every count does the same work. Beside it, the S-step's throughput (images/s ove
 update, data preparation included) is compared with the bare forward + backward + Adam step
 of the same network on one fixed batch, in the same process: the ratio says whether the data
 pipeline starves the network.
+
+With ``whole_run``, the config is then trained twice from start to end: from an empty cache
+(the regressor's data set and training included) and again with that cache warm, each run's
+phases read from its ``timings.json``.
 """
 
 from __future__ import annotations
 
 import copy
 import dataclasses
+import json
+import os
+import tempfile
 import time
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 import torch
 from threadpoolctl import threadpool_limits
 
-__all__ = ["run_train"]
+__all__ = ["run_train", "run_whole"]
+
+EVALUATION_TRIALS = 6
+"""Noise-free trials per condition of the timed evaluation."""
 
 PHASES = ("sampling", "rendering", "dynamics", "policy_linearization", "traj_opt",
           "policy_training")
@@ -77,14 +88,19 @@ def run_train(config_name: str = "sphere_cylinder_cube", workers: tuple[int, ...
               overrides: tuple[str, ...] = ()) -> dict[str, Any]:
     """Time MDGPS iteration 1 of ``config_name`` with each sampling-worker count.
 
+    After each count's iteration, the CNN's evaluation (:data:`EVALUATION_TRIALS` per
+    condition) is timed with the same agent.
+
     Returns:
-        ``phases_s`` and ``phase_share`` (the first worker count), ``iteration_s`` per
-        worker count and ``parallel_speedup`` (iteration and sampling, last count vs first),
+        ``phases_s`` and ``phase_share`` (the first worker count), ``iteration_s``,
+        ``sampling_s`` and ``evaluation_s`` per worker count and ``parallel_speedup``
+        (iteration, sampling with rendering, evaluation; last count vs first),
         ``s_step_images_per_s``, ``bare_images_per_s`` and their ratio.
     """
     from envs.parallel import ParallelGraspAgent
     from envs.world import GraspWorld
     from pipelines.visuomotor.config import load_run_config
+    from pipelines.visuomotor.evaluate import evaluate_policy
     from pipelines.visuomotor.train import make_agents, make_stage_algorithm, setup_training
 
     config, _ = load_run_config(config_name, list(overrides))
@@ -105,7 +121,7 @@ def run_train(config_name: str = "sphere_cylinder_cube", workers: tuple[int, ...
         results: dict[str, Any] = {"config": config_name, "conditions": M,
                                    "samples_per_iteration": stage.samples_per_iteration,
                                    "torch_threads": torch.get_num_threads(),
-                                   "iteration_s": {}, "sampling_s": {}}
+                                   "iteration_s": {}, "sampling_s": {}, "evaluation_s": {}}
         for n in workers:
             agent = agents[n]
             algorithm = make_stage_algorithm(config, 1, agent, setup, setup.initial)
@@ -130,6 +146,10 @@ def run_train(config_name: str = "sphere_cylinder_cube", workers: tuple[int, ...
                 results["s_step_images_per_s"] = round(images / sum(s_step.values()), 1)
                 results["s_step_adam_images_per_s"] = round(images / s_step["adam"], 1)
                 results["s_step_prepare_s"] = round(s_step["prepare"], 2)
+            start = time.perf_counter()
+            evaluate_policy(policy_opt.policy, agent, EVALUATION_TRIALS, config.placement,
+                            progress=False)
+            results["evaluation_s"][str(n)] = round(time.perf_counter() - start, 2)
             if hasattr(agent, "close"):
                 agent.close()
         obs = np.random.default_rng(0).uniform(0, 1, (config.policy.batch_size, first.dO))
@@ -145,6 +165,39 @@ def run_train(config_name: str = "sphere_cylinder_cube", workers: tuple[int, ...
         lo, hi = str(workers[0]), str(workers[-1])
         results["parallel_speedup"] = {
             "iteration": round(results["iteration_s"][lo] / results["iteration_s"][hi], 3),
-            "sampling": round(results["sampling_s"][lo] / results["sampling_s"][hi], 3)}
+            "sampling": round(results["sampling_s"][lo] / results["sampling_s"][hi], 3),
+            "evaluation": round(results["evaluation_s"][lo] / results["evaluation_s"][hi], 3)}
         world.close()
+    return results
+
+
+def run_whole(config_name: str = "sphere_cylinder_cube",
+              overrides: tuple[str, ...] = ()) -> dict[str, Any]:
+    """Train ``config_name`` from an empty cache, then again with the cache warm.
+
+    Returns:
+        Per cache (``empty``, ``warm``) the run's phases in seconds (``timings.json``) and its
+        final success per condition.
+    """
+    from pipelines.visuomotor.config import load_run_config
+    from pipelines.visuomotor.train import train
+
+    config, _ = load_run_config(config_name, list(overrides))
+    results: dict[str, Any] = {"config": config_name, "workers": config.workers}
+    before = os.environ.get("GPS_GRASP_CACHE")
+    with tempfile.TemporaryDirectory() as tmp:
+        os.environ["GPS_GRASP_CACHE"] = str(Path(tmp) / "cache")
+        try:
+            for cache in ("empty", "warm"):
+                out = Path(tmp) / cache
+                train(config, out, progress=False)
+                evaluation = json.loads((out / "evaluation.json").read_text())
+                results[cache] = {
+                    "phases_s": json.loads((out / "timings.json").read_text()),
+                    "success": [c["success_rate"] for c in evaluation["conditions"]]}
+        finally:
+            if before is None:
+                os.environ.pop("GPS_GRASP_CACHE", None)
+            else:
+                os.environ["GPS_GRASP_CACHE"] = before
     return results

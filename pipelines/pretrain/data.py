@@ -254,6 +254,7 @@ def _render_chunks(config: DistanceDataConfig, indices: list[int], workers: int,
         world.close()
         for process in processes:
             process.terminate()
+            process.join()
 
 
 def _next(counter: Any, total: int) -> int | None:
