@@ -40,6 +40,7 @@ from pipelines.baselines.efficiency import (
     run_baselines,
     steps_to,
 )
+from pipelines.evaluation.statistics import SeedEstimate, estimate, separation
 
 __all__ = ["algorithm_overrides", "algorithm_result", "run_algorithms", "summarise",
            "write_algorithms"]
@@ -77,7 +78,12 @@ def algorithm_result(run_dir: Path, algorithm: str, task: str, seed: int) -> dic
 
 
 def summarise(results: list[dict[str, Any]]) -> list[dict[str, Any]]:
-    """One row per (task, method): means over seeds, and how many seeds reached 90 %."""
+    """One row per (task, method): means over seeds, and how many seeds reached 90 %.
+
+    The final success also comes as an estimate over the seeds (mean, 95 % bootstrap
+    interval, IQM from 5 seeds; :mod:`pipelines.evaluation.statistics`) and, per task,
+    against the best method's: ``best``, ``below`` (intervals apart) or ``tied``.
+    """
     rows = []
     keys = list(dict.fromkeys((r["task"], r["method"]) for r in results))
     for task, method in keys:
@@ -92,26 +98,37 @@ def summarise(results: list[dict[str, Any]]) -> list[dict[str, Any]]:
             "last_sample_success": float(np.mean(lasts)) if lasts else None,
             "final_policy": mine[0].get("final_policy", "cnn"),
             "final_success": float(np.mean(finals)) if finals else None,
+            "final_estimate": estimate(finals)._asdict() if finals else None,
             "train_s": float(np.mean([r["train_s"] for r in mine]))})
+    for task in dict.fromkeys(r["task"] for r in rows):
+        mine = [r for r in rows if r["task"] == task and r["final_estimate"] is not None]
+        marks = separation([SeedEstimate(**r["final_estimate"]) for r in mine])
+        for row, mark in zip(mine, marks, strict=True):
+            row["versus_best"] = mark
     return rows
 
 
 def _table(rows: list[dict[str, Any]]) -> str:
     lines = ["| task | method | seeds | rollouts to 90 % sample success | rollouts run | "
-             "last iteration's sample success | final policy success | training wall time |",
-             "|---|---|---|---|---|---|---|---|"]
+             "last iteration's sample success | final policy success, mean [95 % CI] | IQM | "
+             "against the best | training wall time |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         n = len(r["seeds"])
         to = (f"{r['rollouts_to_level']:.0f}" + (f" ({r['reached']}/{n} seeds)"
                                                   if r["reached"] < n else "")
               if r["rollouts_to_level"] is not None else f"never (0/{n})")
-        final = ("—" if r["final_success"] is None
-                 else f"{r['final_success']:.0%}" + {"cnn": "", "local controllers":
-                                                     " (local controllers)"}.get(
-                     r["final_policy"], f" ({r['final_policy']})"))
+        final, iqm = "—", "—"
+        if r.get("final_estimate") is not None:
+            e = SeedEstimate(**r["final_estimate"])
+            final = e.format() + {"cnn": "", "local controllers": " (local controllers)"}.get(
+                r["final_policy"], f" ({r['final_policy']})")
+            iqm = "—" if e.iqm is None else f"{100 * e.iqm:.0f} %"
+        versus = {"best": "best", "below": "below (resolved)",
+                  "tied": "not resolved"}.get(r.get("versus_best", ""), "—")
         last = "—" if r["last_sample_success"] is None else f"{r['last_sample_success']:.0%}"
         lines.append(f"| {r['task']} | {r['method']} | {n} | {to} | {r['rollouts']:.0f} | "
-                     f"{last} | {final} | {r['train_s']:.0f} s |")
+                     f"{last} | {final} | {iqm} | {versus} | {r['train_s']:.0f} s |")
     return "\n".join(lines) + "\n"
 
 

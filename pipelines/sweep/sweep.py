@@ -25,6 +25,8 @@ import time
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from gps.utils.config import to_dict
 from gps.utils.io import atomic_write_bytes, atomic_write_text
 from gps.utils.keys import content_key
@@ -37,6 +39,7 @@ from pipelines.evaluation import (
     write_generalization,
     write_robustness,
 )
+from pipelines.evaluation.statistics import seed_table
 from pipelines.sweep.backends import Backend, Job
 from pipelines.sweep.config import SweepConfig
 
@@ -135,14 +138,33 @@ def run_sweep(config: SweepConfig, out: Path, backend: Backend) -> dict[str, Any
             for axis in rb.axes for a in (None, *rb.ablations) for r in chosen]
     results = _run_cached(eval_jobs, out / "eval", backend, threads, progress, summary)
     if config.generalization is not None:
-        write_generalization([v for k, v in results.items() if k.endswith("generalization")],
-                             out)
+        generalization = [v for k, v in results.items() if k.endswith("generalization")]
+        write_generalization(generalization, out)
+        if multi_seed:
+            _write_seed_table(generalization, runs, refs, out)
     if config.robustness is not None:
         write_robustness([v for k, v in results.items() if " robustness " in k], out)
     summary["wall_s"] = round(time.perf_counter() - start, 1)
     summary["backend"] = {"name": type(backend).__name__, "workers": backend.workers}
     atomic_write_text(out / "sweep.json", json.dumps(summary, indent=2))
     return summary
+
+
+def _write_seed_table(results: list[dict[str, Any]], runs: dict[str, Any],
+                      refs: dict[str, Any], out: Path) -> None:
+    """``seeds.md``: each run's mean success over Table I's objects, over its seeds.
+
+    One row per run (and ablation), with the 95 % bootstrap interval of the mean over seeds,
+    the IQM from 5 seeds, and whether its interval lies apart from the best run's.
+    """
+    by_label = {refs[r].label: runs[r][0] for r in runs}
+    groups: dict[str, list[float]] = {}
+    for result in results:
+        name = by_label[result["policy"]] + _suffix(result.get("ablate"))
+        groups.setdefault(name, []).append(
+            float(np.mean([c["success_rate"] for c in result["conditions"]])))
+    atomic_write_text(out / "seeds.md", seed_table(
+        groups, "Table I's mean success per run, over seeds"))
 
 
 def _run_cached(jobs: list[Job], folder: Path, backend: Backend, threads: int | None,

@@ -37,9 +37,10 @@ def test_the_summary_averages_the_seeds_that_reached_the_level(tmp_path):
     assert rows["mdgps"]["final_success"] == 0.75 and rows["mdgps"]["train_s"] == 15.0
     assert rows["traj_opt"]["rollouts_to_level"] is None and rows["traj_opt"]["reached"] == 0
     table = (tmp_path / "algorithms.md").read_text()
-    assert "| cylinder | traj_opt | 2 | never (0/2) | 40 | 55% | 50% (local controllers) | 15 s |" \
-        in table
-    assert "| cylinder | mdgps | 2 | 30 | 40 | 98% | 75% | 15 s |" in table
+    assert ("| cylinder | traj_opt | 2 | never (0/2) | 40 | 55% | 50 % [40, 60] (local "
+            "controllers) | — | not resolved | 15 s |") in table
+    assert "| cylinder | mdgps | 2 | 30 | 40 | 98% | 75 % [50, 100] | — | best | 15 s |" in table
+    assert rows["mdgps"]["final_estimate"]["low"] == 0.5
     assert len((tmp_path / "algorithms.csv").read_text().splitlines()) == 1 + 8
     assert (tmp_path / "algorithms.png").stat().st_size > 1000
     one_reached = summarise([results[0], run("mdgps", 1, [(20, 0.1), (40, 0.2)], 0.0)])

@@ -41,6 +41,9 @@ def test_sweep_trains_every_run_and_writes_both_tables(local_sweep):
         header = next(csv.reader((local_sweep / f"robustness_{axis}.csv").open()))
         assert header == ["object", f"cylinder s0 @ {'1' if axis == 'x' else '10'} {unit}",
                           f"cylinder s1 @ {'1' if axis == 'x' else '10'} {unit}"]
+    seeds = (local_sweep / "seeds.md").read_text()
+    means = [float(r[i]) for i in (1, 2) for r in rows[-1:]]
+    assert f"| quickstart | 2 | {100 * sum(means) / 2:.0f} %" in seeds and "| best |" in seeds
     summary = json.loads((local_sweep / "sweep.json").read_text())
     assert set(summary["runs"]) == {"quickstart-seed0", "quickstart-seed1"}
     assert len(summary["evaluations"]) == 2 + 4
