@@ -10,9 +10,11 @@ condition:
   local controller and the CNN's own Gaussian at the samples' observations, beside the bound
   ``eps`` its C-step was given (MDGPS keeps them close; a large gap says the S-step does not
   follow);
-- ``linearization_error``: on the *next* iteration's samples (held out from the fit), the
-  mean Mahalanobis distance ``‖π̄(x) − μ(o)‖`` in the policy's covariance between the
-  linearisation the C-step used and the CNN's actions;
+- ``linearization_error_in_sample`` / ``_held_out``: the mean Mahalanobis distance
+  ``‖π̄(x) − μ(o)‖`` in the policy's covariance between the CNN after the iteration and its
+  linearisation fitted on this iteration's samples, on those samples and on the *next*
+  iteration's (held out from the fit); ``policy_change_on_new_samples``: the same distance
+  between the CNN before and after the next iteration's S-steps;
 - ``stale_prior_kl``: ``Σ_t KL`` between the linearisation with the policy prior as fitted
   (its buffer holds earlier iterations' CNN outputs) and one whose prior is refitted on the
   current CNN's outputs at the same buffered observations;
@@ -28,6 +30,7 @@ Usage: ``python -m experiments.mdgps_diagnostics [CONFIG] --iterations 6 --out D
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import pickle
 from pathlib import Path
@@ -48,6 +51,9 @@ from gps.utils.numerics import flush_denormals, torch_threads
 from pipelines.visuomotor.config import load_run_config
 from pipelines.visuomotor.evaluate import evaluate_policy
 from pipelines.visuomotor.train import make_stage_algorithm, setup_training
+
+STRENGTHS = (1.0, 10.0, 100.0)
+"""Policy-prior strengths whose linearisations are compared in and out of sample."""
 
 
 def _policy_gaussian(policy: Any, samples: SampleList) -> tuple[np.ndarray, np.ndarray]:
@@ -152,6 +158,7 @@ def run(config_name: str, overrides: list[str], iterations: int, out: Path,
                 buffers[m] = (buffers[m] + [samples[m]])[-2:]
                 if prior is None:
                     continue
+                assert isinstance(prior, GMMPrior)
                 # the prior as MDGPS fits it (earlier CNNs' outputs in its buffer) against one
                 # fitted to the current CNN at the same buffered observations
                 fresh = GMMPrior(prior.config)
@@ -167,9 +174,13 @@ def run(config_name: str, overrides: list[str], iterations: int, out: Path,
                 row.setdefault("fresh_fit_error", []).append(
                     _linearization_error(fresh_lin, samples[m], policy))
             if previous is not None:
-                row["linearization_error_of_previous"] = [
-                    _linearization_error(previous["references"][m], samples[m],
-                                         previous["policy_mu"]) for m in range(M)]
+                for strength in STRENGTHS:
+                    row[f"linearization_error_held_out_strength{strength:g}"] = [
+                        _linearization_error(previous["final_fit"][strength][m], samples[m],
+                                             previous["policy_mu"]) for m in range(M)]
+                row["policy_change_on_new_samples"] = [
+                    _linearization_error(_mean_as_controller(previous["policy_mu"], samples[m]),
+                                         samples[m], policy) for m in range(M)]
             results = evaluate_policy(policy, setup.image_agent, policy_trials,
                                       config.placement, progress=False,
                                       seed=int(np.random.SeedSequence([config.seed, 99, it])
@@ -177,11 +188,36 @@ def run(config_name: str, overrides: list[str], iterations: int, out: Path,
             row["policy_success"] = [c["success_rate"] for c in results["conditions"]]
             if "step" in captured:
                 row["step"] = captured["step"]
-            previous = {"references": refs, "policy_mu": _Frozen(policy, samples)}
+            final_fit: dict[float, list[LinearGaussianController]] = {}
+            for strength in STRENGTHS:
+                final_fit[strength] = []
+                for m in range(M):
+                    prior = algorithm.policy_priors[m]
+                    assert prior is not None
+                    fitted = GMMPrior(dataclasses.replace(prior.config, strength=strength))
+                    for old in buffers[m]:
+                        fitted.update(policy_points(old.X, policy.prob(old.obs)[0]))
+                    mu, sigma = policy.prob(samples[m].obs)
+                    final_fit[strength].append(
+                        linearize_policy(samples[m].X, mu, sigma.mean(axis=0), fitted))
+                row[f"linearization_error_in_sample_strength{strength:g}"] = [
+                    _linearization_error(final_fit[strength][m], samples[m], policy)
+                    for m in range(M)]
+            previous = {"references": refs, "policy_mu": _Frozen(policy, samples),
+                        "final_fit": final_fit}
             lines.append(row)
             print(json.dumps(row), flush=True)
             (out / "diagnostics.jsonl").write_text("".join(json.dumps(r) + "\n" for r in lines))
         world.close()
+
+
+def _mean_as_controller(policy: Any, samples: SampleList) -> Any:
+    """An object whose ``mean_actions(X)`` are ``policy``'s means at ``samples``' observations."""
+    class _Means:
+        @staticmethod
+        def mean_actions(X: np.ndarray) -> np.ndarray:
+            return policy.prob(samples.obs)[0]
+    return _Means()
 
 
 class _Frozen:
