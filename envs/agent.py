@@ -68,6 +68,9 @@ class GraspAgent:
         self.state_dim = self.dX + (9 if observe_posture else 0)
         """Non-image numbers of an observation."""
         self.dO = (int(np.prod(self.image_shape)) if images else 0) + self.state_dim
+        self.state_columns = self.dO - self.state_dim + np.arange(self.dX)
+        """The observation's state entries: ``x`` with the gripper points shifted by the
+        planner's error (see :meth:`observation`)."""
         self.T = world.config.episode_steps
         self.conditions = len(world.conditions)
         self.render_seconds = 0.0

@@ -39,6 +39,10 @@ class Agent(Protocol):
     dO: int
     T: int
     conditions: int
+    state_columns: np.ndarray | None
+    """The observation entry of each state entry (dX,), where the observation holds the state
+    up to a shift that does not depend on it (so ``∂o/∂x`` selects these columns); None where
+    the observation is not such a copy. The Jacobian policy linearisation needs it."""
 
     def sample(self, policy: Policy, condition: int, rng: np.random.Generator,
                noisy: bool = True) -> Sample:

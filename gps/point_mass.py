@@ -46,6 +46,7 @@ class PointMassAgent:
     dX = 4
     dU = 2
     dO = 4
+    state_columns: np.ndarray | None = np.arange(4)
 
     def __init__(self, config: PointMassConfig):
         """Build the agent from ``config``."""

@@ -221,7 +221,9 @@ class CNNPolicy(nn.Module):
                              f"(B, 3·{cfg.image_size}² + {cfg.state_dim}), got "
                              f"{tuple(obs.shape)}")
         n = cfg.image_numbers
-        image = obs[:, :n].reshape(-1, _CHANNELS, cfg.image_size, cfg.image_size)
+        # pixels are data: no gradient flows into them (the weights still get theirs), so a
+        # derivative in the state, as the policy linearisation takes, skips the conv layers
+        image = obs[:, :n].detach().reshape(-1, _CHANNELS, cfg.image_size, cfg.image_size)
         return self(image, obs[:, n:])
 
     def load_conv_from(self, source: nn.Module) -> None:

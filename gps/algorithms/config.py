@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
-from typing import Any
+from typing import Any, Literal
 
 from gps.dynamics.linear_gaussian import DynamicsConfig
 from gps.dynamics.prior import GMMPriorConfig
@@ -20,11 +20,20 @@ class NoSettings:
 
 @dataclasses.dataclass(frozen=True)
 class PolicySettings:
-    """Settings of every algorithm with a global policy (its linearisation's prior)."""
+    """Settings of every algorithm with a global policy: how its linearisation is made."""
 
+    linearization: Literal["jacobian", "regression"] = "jacobian"
+    """How the global policy is linearised along its samples
+    (:mod:`gps.policy_opt.linearization`): ``jacobian``, the first-order expansion of its mean
+    in the state it observes, with the spread the state does not explain (inputs outside the
+    state, such as the image and a planner's error) as covariance; or ``regression``, the
+    per-step Gaussian fit with a GMM prior of the GPS code base. The regression needs more
+    samples than the state has dimensions before it stops fitting what the state cannot
+    explain; the Jacobian needs an agent whose observation carries its state
+    (``Agent.state_columns``)."""
     policy_prior: GMMPriorConfig | None = dataclasses.field(
         default_factory=lambda: GMMPriorConfig(min_samples_per_cluster=20))
-    """GMM prior of the global policy's linearisation (one per condition); None: plain
+    """GMM prior of the ``regression`` linearisation (one per condition); None: plain
     regression."""
 
 

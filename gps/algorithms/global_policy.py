@@ -14,7 +14,7 @@ from gps.controllers.linear_gaussian import LinearGaussianController
 from gps.cost.base import Cost
 from gps.dynamics.prior import GMMPrior
 from gps.policy_opt.base import PolicyOpt
-from gps.policy_opt.linearization import linearize_policy, policy_points
+from gps.policy_opt.linearization import jacobian_linearization, linearize_policy, policy_points
 from gps.sample import SampleList
 
 __all__ = ["GlobalPolicyAlgorithm"]
@@ -41,17 +41,30 @@ class GlobalPolicyAlgorithm(GPSAlgorithm):
         # one prior per condition, as the GPS code base: a shared buffer of the last
         # max_samples samples would never hold the early conditions' samples
         prior = self.settings.policy_prior
-        self.policy_priors = [GMMPrior(prior) if prior else None
+        regression = self.settings.linearization == "regression"
+        self.policy_priors = [GMMPrior(prior) if prior and regression else None
                               for _ in range(agent.conditions)]
+        if not regression and getattr(agent, "state_columns", None) is None:
+            raise ValueError(f"linearization 'jacobian' needs an agent whose observation "
+                             f"carries its state (state_columns); {type(agent).__name__} has "
+                             f"none: use linearization 'regression'")
 
     def _linearize_policy(self, samples: Sequence[SampleList]) -> list[LinearGaussianController]:
         """The global policy's linear-Gaussian fit ``(K̄, k̄, S̄)`` along each condition's samples.
 
-        Updates each condition's policy prior with the samples first.
+        By the settings' ``linearization``: its Jacobian in the observed state
+        (:func:`jacobian_linearization`), or the regression, which updates each condition's
+        policy prior with the samples first.
         """
+        policy = self.policy_opt.policy
+        if self.settings.linearization == "jacobian":
+            columns = self.agent.state_columns
+            assert columns is not None
+            return [jacobian_linearization(s.X, *policy.mean_jacobian(s.obs, columns),
+                                           policy.pol_covar) for s in samples]
         linearizations = []
         for s, prior in zip(samples, self.policy_priors, strict=True):
-            mu, sigma = self.policy_opt.policy.prob(s.obs)
+            mu, sigma = policy.prob(s.obs)
             if prior is not None:
                 prior.update(policy_points(s.X, mu))
             linearizations.append(linearize_policy(s.X, mu, sigma.mean(axis=0), prior))

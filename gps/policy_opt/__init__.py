@@ -1,7 +1,7 @@
 """The global policy, its supervised optimiser (S-step) and its linearisation."""
 
 from gps.policy_opt.base import GlobalPolicy, PolicyOpt
-from gps.policy_opt.linearization import linearize_policy, policy_points
+from gps.policy_opt.linearization import jacobian_linearization, linearize_policy, policy_points
 from gps.policy_opt.torch_policy import (
     NetworkFactory,
     ObservationShift,
@@ -12,5 +12,5 @@ from gps.policy_opt.torch_policy import (
 )
 
 __all__ = ["GlobalPolicy", "NetworkFactory", "ObservationShift", "PolicyOpt", "TorchPolicy",
-           "TorchPolicyOpt",
-           "TorchPolicyOptConfig", "linearize_policy", "mlp", "policy_points"]
+           "TorchPolicyOpt", "TorchPolicyOptConfig", "jacobian_linearization", "linearize_policy",
+           "mlp", "policy_points"]

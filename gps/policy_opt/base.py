@@ -12,12 +12,20 @@ __all__ = ["GlobalPolicy", "PolicyOpt"]
 class GlobalPolicy(Protocol):
     """A stochastic policy ``π(u | o) = N(μ(o), Σ)`` that can act and be linearised."""
 
+    pol_covar: np.ndarray
+    """The action noise covariance Σ (dU, dU)."""
+
     def act(self, x: np.ndarray, obs: np.ndarray, t: int, noise: np.ndarray) -> np.ndarray:
         """Action for observation ``obs`` (dO,) plus ``chol(Σ) @ noise``; ``x`` is unused."""
         ...
 
     def prob(self, obs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Means (N, T, dU) and covariances (N, T, dU, dU) for observations (N, T, dO)."""
+        ...
+
+    def mean_jacobian(self, obs: np.ndarray, columns: np.ndarray
+                      ) -> tuple[np.ndarray, np.ndarray]:
+        """Means (N, T, dU) and ``∂μ/∂o[columns]`` (N, T, dU, C) for observations (N, T, dO)."""
         ...
 
 

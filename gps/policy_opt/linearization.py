@@ -8,7 +8,7 @@ from gps.controllers.linear_gaussian import LinearGaussianController
 from gps.dynamics.linear_gaussian import fit_linear_gaussian
 from gps.dynamics.prior import GMMPrior
 
-__all__ = ["linearize_policy", "policy_points"]
+__all__ = ["jacobian_linearization", "linearize_policy", "policy_points"]
 
 
 def policy_points(X: np.ndarray, policy_mu: np.ndarray) -> np.ndarray:
@@ -37,3 +37,33 @@ def linearize_policy(X: np.ndarray, policy_mu: np.ndarray, policy_covar: np.ndar
     terms = prior.evaluate(policy_points(X, policy_mu)) if prior is not None else None
     K, k, residual = fit_linear_gaussian(X, policy_mu, terms, regularization)
     return LinearGaussianController(K, k, residual + policy_covar)
+
+
+def jacobian_linearization(X: np.ndarray, policy_mu: np.ndarray, jacobian: np.ndarray,
+                           policy_covar: np.ndarray) -> LinearGaussianController:
+    """``π(u | x_t) ≈ N(K̄_t x + k̄_t, S̄_t)`` from the policy's own derivatives on samples.
+
+    The first-order expansion of the policy mean in the state: ``K̄_t`` is the mean over the
+    samples of ``∂μ/∂x`` at step t, ``k̄_t`` the mean of ``μ − K̄_t x``, and ``S̄_t`` the
+    policy's noise plus the covariance of ``μ − K̄_t x`` over the samples: the part of the
+    policy's behaviour that its other inputs (an image, a planner's error) and not the state
+    decide. Unlike the regression of :func:`linearize_policy`, it cannot attribute that part
+    to state directions the few samples happen to span, so it holds off the samples as on
+    them (the local expansion iLQG makes of the dynamics, Li & Todorov 2004, applied to the
+    policy that MDGPS's C-step stays close to, Montgomery & Levine 2016 eq. (5)).
+
+    Args:
+        X: Sample states, shape (N, T, dX).
+        policy_mu: The policy's mean actions at the samples, shape (N, T, dU).
+        jacobian: ``∂μ/∂x`` at the samples, shape (N, T, dU, dX).
+        policy_covar: The policy's noise covariance, shape (T, dU, dU) or (dU, dU).
+
+    Returns:
+        The linearisation as a controller.
+    """
+    K = jacobian.mean(axis=0)
+    offsets = policy_mu - np.einsum("tux,ntx->ntu", K, X)
+    k = offsets.mean(axis=0)
+    spread = offsets - k
+    residual = np.einsum("ntu,ntv->tuv", spread, spread) / len(X)
+    return LinearGaussianController(K, k, residual + np.broadcast_to(policy_covar, residual.shape))

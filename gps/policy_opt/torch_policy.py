@@ -150,6 +150,31 @@ class TorchPolicy:
         mu = self.mean(obs)
         return mu, np.broadcast_to(self.pol_covar, (*mu.shape, self.dU)).copy()
 
+    def mean_jacobian(self, obs: np.ndarray, columns: np.ndarray,
+                      batch: int = 1024) -> tuple[np.ndarray, np.ndarray]:
+        """Means (..., dU) and ``∂μ/∂o[columns]`` (..., dU, C) for observations (..., dO).
+
+        One backward pass per action dimension through the network, in batches of ``batch``
+        observations (a network that needs no gradient in its other inputs, as the CNN in its
+        pixels, skips their layers' backward pass).
+        """
+        columns = np.asarray(columns)
+        flat = ((obs - self.obs_mean) / self.obs_std).reshape(-1, self.dO)
+        index = torch.as_tensor(columns)
+        means, jacobians = [], []
+        for chunk in torch.as_tensor(flat, dtype=torch.float32).split(batch):
+            entries = chunk[:, index].clone().requires_grad_(True)
+            inputs = chunk.index_copy(1, index, entries)
+            out = self.network(inputs)
+            rows = [torch.autograd.grad(out[:, i].sum(), entries, retain_graph=True)[0]
+                    for i in range(self.dU)]
+            means.append(out.detach().double())
+            jacobians.append(torch.stack(rows, dim=1).double())
+        shape = obs.shape[:-1]
+        jacobian = torch.cat(jacobians).numpy() / self.obs_std[columns]
+        return (torch.cat(means).numpy().reshape(*shape, self.dU),
+                jacobian.reshape(*shape, self.dU, len(columns)))
+
     def state_dict(self) -> dict[str, Any]:
         """Network weights, normalisation and covariance (what a checkpoint must hold)."""
         return {"network": self.network.state_dict(), "obs_mean": torch.tensor(self.obs_mean),

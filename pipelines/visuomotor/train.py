@@ -72,6 +72,7 @@ class _ProgressAgent:
         self.agent, self.bar = agent, bar
         self.dX, self.dU, self.dO = agent.dX, agent.dU, agent.dO
         self.T, self.conditions = agent.T, agent.conditions
+        self.state_columns = agent.state_columns
 
     def sample(self, policy, condition, rng, noisy=True):
         sample = self.agent.sample(policy, condition, rng, noisy)

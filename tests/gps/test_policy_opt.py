@@ -5,7 +5,13 @@ import pytest
 import torch
 
 from gps.controllers import LinearGaussianController
-from gps.policy_opt import TorchPolicyOpt, TorchPolicyOptConfig, linearize_policy, mlp
+from gps.policy_opt import (
+    TorchPolicyOpt,
+    TorchPolicyOptConfig,
+    jacobian_linearization,
+    linearize_policy,
+    mlp,
+)
 
 N, T, dO, dU = 6, 10, 3, 2
 
@@ -117,6 +123,56 @@ def test_linearize_policy_recovers_linear_policy():
     np.testing.assert_allclose(lin.K, np.broadcast_to(K, (T, dU, dX)), atol=1e-4)
     np.testing.assert_allclose(lin.k, 0.5, atol=1e-4)
     np.testing.assert_allclose(lin.pol_covar, np.broadcast_to(covar, (T, dU, dU)), atol=1e-4)
+
+
+def test_mean_jacobian_matches_central_differences():
+    """``∂μ/∂o`` in chosen columns, through the normalisation, against central differences."""
+    torch.manual_seed(0)
+    from gps.policy_opt import TorchPolicy
+
+    policy = TorchPolicy(mlp(dO, dU, hidden=(16,)), dO, dU)
+    policy.obs_mean, policy.obs_std = np.array([1.0, -2.0, 0.5]), np.array([2.0, 0.5, 3.0])
+    obs = np.random.default_rng(1).standard_normal((2, 4, dO))
+    columns = np.array([2, 0])
+    mu, jac = policy.mean_jacobian(obs, columns, batch=3)
+    np.testing.assert_allclose(mu, policy.mean(obs), atol=1e-6)
+    h = 1e-2
+    for j, c in enumerate(columns):
+        step = np.zeros(dO)
+        step[c] = h
+        numeric = (policy.mean(obs + step) - policy.mean(obs - step)) / (2 * h)
+        np.testing.assert_allclose(jac[..., j], numeric, atol=2e-3)
+
+
+def test_jacobian_linearization_holds_off_the_samples_where_regression_overfits():
+    """A policy ``μ = W x + h`` whose offset ``h`` comes from an input outside the state (an
+    image, a planner's error), 5 samples of a 12-dimensional state: the regression explains
+    ``h`` by state directions the samples span and misses on new samples; the Jacobian
+    expansion keeps ``K̄ = W`` and puts ``h``'s spread into the covariance."""
+    rng = np.random.default_rng(3)
+    dX, n = 12, 5
+    W = rng.standard_normal((dU, dX))
+
+    def draw(count):
+        X = rng.standard_normal((count, T, dX))
+        hidden = rng.standard_normal((count, 1, dU)) * np.array([1.0, 0.5])
+        return X, X @ W.T + hidden
+
+    X, mu = draw(n)
+    covar = 0.1 * np.eye(dU)
+    jac = jacobian_linearization(X, mu, np.broadcast_to(W, (n, T, dU, dX)), covar)
+    np.testing.assert_allclose(jac.K, np.broadcast_to(W, (T, dU, dX)), atol=1e-12)
+    offsets = (mu - X @ W.T)[:, 0]
+    np.testing.assert_allclose(jac.pol_covar[0], covar + np.cov(offsets.T, bias=True),
+                               atol=1e-12)
+    reg = linearize_policy(X, mu, covar)
+
+    def miss(lin, X, mu):
+        return np.abs(lin.mean_actions(X) - mu).mean()
+
+    assert miss(reg, X, mu) < 0.2 * miss(jac, X, mu)  # the regression fits its own samples
+    X_new, mu_new = draw(200)
+    assert miss(jac, X_new, mu_new) < 0.5 * miss(reg, X_new, mu_new)
 
 
 def test_observation_shift_teaches_the_policy_to_ignore_a_direction():
