@@ -13,24 +13,15 @@ from __future__ import annotations
 
 import statistics
 import time
-from collections.abc import Callable
 
 import numpy as np
 import pybullet as p
 
 from envs.config import CameraConfig, ConditionConfig, WorldConfig
 from envs.world import GraspWorld
+from gps.utils.timing import median_ms
 
 __all__ = ["run_env"]
-
-
-def _median_ms(fn: Callable[[], object], repeats: int) -> float:
-    times = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - start)
-    return 1e3 * statistics.median(times)
 
 
 def run_env(image_size: int = 64, repeats: int = 200, full_meshes: bool = False) -> dict:
@@ -58,10 +49,10 @@ def run_env(image_size: int = 64, repeats: int = 200, full_meshes: bool = False)
     hidden.reset(0)
     env_ms, bare_ms, with_ms, without_ms = [], [], [], []
     for _ in range(5):  # interleave blocks so drifts in machine load hit both sides alike
-        env_ms.append(_median_ms(env_step, repeats // 5))
-        bare_ms.append(_median_ms(bare_step, repeats // 5))
-        with_ms.append(_median_ms(world.render, repeats // 5))
-        without_ms.append(_median_ms(hidden.render, repeats // 5))
+        env_ms.append(median_ms(env_step, repeats // 5))
+        bare_ms.append(median_ms(bare_step, repeats // 5))
+        with_ms.append(median_ms(world.render, repeats // 5))
+        without_ms.append(median_ms(hidden.render, repeats // 5))
     result = {
         "image_size": image_size,
         "env_step_ms": statistics.median(env_ms),
@@ -82,6 +73,6 @@ def run_env(image_size: int = 64, repeats: int = 200, full_meshes: bool = False)
     if full_meshes:
         full = GraspWorld(WorldConfig(camera=cam, robot_visual="full"), [ConditionConfig("cube")])
         full.reset(0)
-        result["render_ms_full_meshes"] = _median_ms(full.render, 10)
+        result["render_ms_full_meshes"] = median_ms(full.render, 10)
         full.close()
     return result

@@ -7,9 +7,6 @@ T=100, dX=32, dU=7 (LQR, dynamics) and on the point-mass task (MDGPS iteration).
 from __future__ import annotations
 
 import argparse
-import time
-from collections.abc import Callable
-from typing import Any
 
 import numpy as np
 import torch
@@ -30,6 +27,7 @@ from gps.dynamics import GMMPrior, GMMPriorConfig, dynamics_points, fit_dynamics
 from gps.point_mass import PointMassAgent, PointMassConfig
 from gps.policy_opt import TorchPolicyOpt, TorchPolicyOptConfig
 from gps.traj_opt import StepSizeConfig, backward_pass, policy_kl_cost
+from gps.utils.timing import median_ms
 
 __all__ = ["add_arguments", "run_core"]
 
@@ -40,15 +38,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Add ``--json`` and ``--repeats`` to the ``gps bench core`` parser."""
     parser.add_argument("--json", action="store_true", help="print the results as JSON")
     parser.add_argument("--repeats", type=int, default=7, help="runs per figure (median)")
-
-
-def _median_ms(fn: Callable[[], Any], repeats: int) -> float:
-    times = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - start)
-    return 1e3 * float(np.median(times))
 
 
 def _linear_system(rng: np.random.Generator):
@@ -96,8 +85,8 @@ def _lqr_figures(rng: np.random.Generator, repeats: int) -> dict[str, float]:
     kl_cost = policy_kl_cost(reference)
     # Warm-up builds the dynamics' homogeneous form once, as the first pass of an η search does.
     backward_pass(dynamics, cost, 1.0, kl_cost)
-    ours = _median_ms(lambda: backward_pass(dynamics, cost, 1.0, kl_cost), 5 * repeats)
-    naive = _median_ms(lambda: _naive_backward(dynamics.Fm, dynamics.fv, cost.Cm, cost.cv),
+    ours = median_ms(lambda: backward_pass(dynamics, cost, 1.0, kl_cost), 5 * repeats)
+    naive = median_ms(lambda: _naive_backward(dynamics.Fm, dynamics.fv, cost.Cm, cost.cv),
                        5 * repeats)
     return {"lqr_backward_ms": ours, "lqr_naive_ms": naive, "lqr_speedup_vs_naive": naive / ours}
 
@@ -108,9 +97,9 @@ def _dynamics_figures(rng: np.random.Generator, repeats: int) -> dict[str, float
     for _ in range(2):  # earlier iterations: the prior's cold start is not part of the figure
         prior.update(dynamics_points(*_rollouts(A, B, rng)))
     X, U = _rollouts(A, B, rng)
-    update = _median_ms(lambda: prior.update(dynamics_points(X, U)), max(1, repeats // 2))
-    fit = _median_ms(lambda: fit_dynamics(X, U, prior), repeats)
-    evaluate = _median_ms(lambda: prior.evaluate(dynamics_points(X, U)), repeats)
+    update = median_ms(lambda: prior.update(dynamics_points(X, U)), max(1, repeats // 2))
+    fit = median_ms(lambda: fit_dynamics(X, U, prior), repeats)
+    evaluate = median_ms(lambda: prior.evaluate(dynamics_points(X, U)), repeats)
     return {"dynamics_fit_ms": fit, "dynamics_prior_eval_ms": evaluate,
             "dynamics_prior_update_ms": update,
             "dynamics_prior_em_iterations": float(prior.last_em_iterations)}
@@ -132,7 +121,7 @@ def _mdgps_figure(repeats: int) -> dict[str, float]:
                                                  max_step_mult=3.0))
     algorithm = make_algorithm("mdgps", agent, cost, config, init, policy_opt)
     algorithm.iteration()  # iteration 0 trains the policy twice; time the steady state
-    return {"mdgps_iteration_ms": _median_ms(algorithm.iteration, max(1, repeats // 2))}
+    return {"mdgps_iteration_ms": median_ms(algorithm.iteration, max(1, repeats // 2))}
 
 
 def run_core(repeats: int = 7) -> dict[str, float]:

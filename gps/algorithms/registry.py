@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import importlib
 import pkgutil
+import warnings
 from collections.abc import Callable, Sequence
 from typing import TYPE_CHECKING, Any, TypeVar
 
@@ -26,6 +27,7 @@ __all__ = ["algorithm_class", "algorithm_names", "make_algorithm", "register_alg
 
 _REGISTRY: dict[str, type] = {}
 _discovered = False
+_BROKEN: dict[str, str] = {}
 C = TypeVar("C", bound=type)
 
 
@@ -45,15 +47,27 @@ def register_algorithm(name: str) -> Callable[[C], C]:
 
 
 def _discover() -> None:
-    """Import every module of :mod:`gps.algorithms` once (their decorators register them)."""
+    """Import every module of :mod:`gps.algorithms` once (their decorators register them).
+
+    A module that fails to import is remembered with its error and skipped with a warning
+    naming it, so the other algorithms stay usable; looking up a name nobody registered then
+    names the broken modules too.
+    """
     global _discovered
     if _discovered:
         return
     package = importlib.import_module("gps.algorithms")
     for info in sorted(pkgutil.iter_modules(package.__path__), key=lambda i: i.name):
-        if not info.name.startswith("_"):
-            importlib.import_module(f"{package.__name__}.{info.name}")
-    _discovered = True  # only once every module imported: a broken one fails every lookup
+        if info.name.startswith("_"):
+            continue
+        module = f"{package.__name__}.{info.name}"
+        try:
+            importlib.import_module(module)
+        except Exception as err:  # a broken user module must not hide the others
+            _BROKEN[module] = f"{type(err).__name__}: {err}"
+            warnings.warn(f"algorithm module {module} failed to import and is skipped "
+                          f"({_BROKEN[module]})", RuntimeWarning, stacklevel=3)
+    _discovered = True
 
 
 def algorithm_names() -> list[str]:
@@ -66,11 +80,15 @@ def algorithm_class(name: str) -> Any:
     """The class registered as ``name``.
 
     Raises:
-        ConfigError: No algorithm has that name; the message lists the known ones.
+        ConfigError: No algorithm has that name; the message lists the known ones and the
+            modules that failed to import.
     """
     _discover()
     if name not in _REGISTRY:
-        raise ConfigError(f"unknown algorithm {name!r}; known algorithms: {algorithm_names()}")
+        broken = "".join(f"; {module} failed to import ({error})"
+                         for module, error in _BROKEN.items())
+        raise ConfigError(f"unknown algorithm {name!r}; known algorithms: "
+                          f"{algorithm_names()}{broken}")
     return _REGISTRY[name]
 
 

@@ -111,6 +111,20 @@ def test_unknown_algorithm_lists_known_names():
     assert {"mdgps", "traj_opt"} <= set(algorithm_names())
 
 
+def test_a_broken_algorithm_module_is_named_and_spares_the_others(tmp_path, monkeypatch):
+    import gps.algorithms as package
+    from gps.algorithms import registry
+
+    (tmp_path / "my_variant.py").write_text("import no_such_dependency\n")
+    monkeypatch.setattr(package, "__path__", [*package.__path__, str(tmp_path)])
+    monkeypatch.setattr(registry, "_discovered", False)
+    monkeypatch.setattr(registry, "_BROKEN", {})
+    with pytest.warns(RuntimeWarning, match="gps.algorithms.my_variant failed to import"):
+        assert registry.algorithm_class("mdgps").__name__ == "MDGPS"
+    with pytest.raises(ConfigError, match=r"my_variant failed to import \(ModuleNotFoundError"):
+        registry.algorithm_class("my_variantt")
+
+
 def test_bad_configs_fail_clearly():
     with pytest.raises(ConfigError, match="kl_step"):
         from_dict(AlgorithmConfig, {"step": {"kl_step": -0.5}})
