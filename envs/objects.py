@@ -22,7 +22,7 @@ with a one-line message naming the file, before anything is written to the cache
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import NamedTuple
@@ -48,24 +48,65 @@ from envs.meshes import (
 )
 from envs.quiet import quiet_output
 
-__all__ = ["OBJECT_NAMES", "SIZE_RANGE", "LoadedObject", "ObjectFileError",
-           "ObjectFileNotFoundError", "ObjectSpec", "load_object"]
+__all__ = ["OBJECTS", "OBJECT_NAMES", "PYBULLET_DATA", "SIZE_RANGE", "TEST_SET", "LoadedObject",
+           "NamedObject", "ObjectFileError", "ObjectFileNotFoundError", "ObjectSpec",
+           "expand_objects", "load_object"]
 
-OBJECT_NAMES: tuple[str, ...] = ("cylinder", "cube", "sphere", "duck", "nut", "mechanical_part")
 SIZE_RANGE = (0.005, 0.3)
 """Open-closed range (low, high] of ``ObjectSpec.size``, metres."""
 _MESH_SUFFIXES = (".obj", ".stl")
-_PRIMITIVE = {"cylinder": "cylinder", "cube": "box", "sphere": "sphere", "duck": "box",
-              "nut": "cylinder", "mechanical_part": "box"}
-"""The grasp planner's approximation of each named object; any custom object is a box."""
-_RGBA = {"cylinder": (0.85, 0.2, 0.2, 1.0), "cube": (0.2, 0.45, 0.85, 1.0),
-         "sphere": (0.2, 0.7, 0.3, 1.0), "duck": (1.0, 0.85, 0.1, 1.0),
-         "nut": (0.7, 0.7, 0.72, 1.0), "mechanical_part": (0.55, 0.6, 0.7, 1.0)}
 _CUSTOM_RGBA = (0.8, 0.5, 0.2, 1.0)
 _DUCK_UP = trimesh.transformations.rotation_matrix(np.pi / 2, [1, 0, 0])
 """PyBullet's duck is modelled y-up; this turns it z-up."""
 _HULL_MARGIN = 0.001
 """Collision margin of mesh objects, metres (Bullet inflates convex hulls by it)."""
+
+
+def _duck_mesh() -> trimesh.Trimesh:
+    mesh = read_mesh(Path(pybullet_data.getDataPath()) / "duck.obj")
+    mesh.apply_transform(_DUCK_UP)
+    return mesh
+
+
+def _duck_hulls() -> list[trimesh.Trimesh]:
+    """The convex decomposition PyBullet ships with its duck (duck_vhacd.obj).
+
+    coacd needs about 7 s on the duck's 4 k triangles and gives no better hulls.
+    """
+    hulls = load_hulls(Path(pybullet_data.getDataPath()) / "duck_vhacd.obj")
+    for hull in hulls:
+        hull.apply_transform(_DUCK_UP)
+    return hulls
+
+
+@dataclass(frozen=True)
+class NamedObject:
+    """A shipped object: how it is built, how the grasp planner sees it and its colour."""
+
+    planner: str
+    """The grasp planner's approximation: ``"box"``, ``"cylinder"`` or ``"sphere"``."""
+    rgba: tuple[float, float, float, float]
+    """Its colour in the camera image."""
+    mesh: Callable[[], trimesh.Trimesh] | None = None
+    """Its mesh, z up, at any size; None: the PyBullet primitive that ``planner`` names."""
+    hulls: Callable[[], list[trimesh.Trimesh]] | None = None
+    """Convex hulls in the mesh's frame that it collides through; None: a cached coacd
+    decomposition of the mesh."""
+
+
+OBJECTS: dict[str, NamedObject] = {
+    "cylinder": NamedObject("cylinder", (0.85, 0.2, 0.2, 1.0)),
+    "cube": NamedObject("box", (0.2, 0.45, 0.85, 1.0)),
+    "sphere": NamedObject("sphere", (0.2, 0.7, 0.3, 1.0)),
+    "duck": NamedObject("box", (1.0, 0.85, 0.1, 1.0), _duck_mesh, _duck_hulls),
+    "nut": NamedObject("cylinder", (0.7, 0.7, 0.72, 1.0), hex_nut_mesh),
+    "mechanical_part": NamedObject("box", (0.55, 0.6, 0.7, 1.0), u_bracket_mesh),
+}
+"""The objects known by name (Beltran-Hernandez et al. §IV): shipping one is one entry."""
+OBJECT_NAMES: tuple[str, ...] = tuple(OBJECTS)
+TEST_SET: tuple[str, ...] = ("cylinder", "cube", "sphere", "duck", "nut", "mechanical_part")
+"""The objects evaluations use unless told otherwise: the three training primitives and the
+three unseen objects of Beltran-Hernandez et al. Table I."""
 
 
 @dataclass(frozen=True)
@@ -94,14 +135,64 @@ class ObjectSpec:
         for name in ("lateral_friction", "spinning_friction", "rolling_friction"):
             if not getattr(self, name) >= 0:
                 raise ValueError(f"ObjectSpec.{name} must be >= 0, got {getattr(self, name)!r}")
-        if self.name in OBJECT_NAMES:
+        if self.name in OBJECTS:
             return
         suffix = Path(self.name).suffix.lower()
         if suffix not in (*_MESH_SUFFIXES, ".urdf"):
-            raise ValueError(f"unknown object {self.name!r}: expected one of {OBJECT_NAMES} "
+            raise ValueError(f"unknown object {self.name!r}: expected one of {tuple(OBJECTS)} "
                              "or a path to an .obj, .stl or .urdf file")
         if not Path(self.name).is_file():
             raise ObjectFileNotFoundError(f"object file not found: {self.name}")
+
+
+PYBULLET_DATA = "pybullet_data/"
+"""Prefix of a list file's entry that lies in the ``pybullet_data`` package
+(``pybullet_data/random_urdfs/000/000.urdf``)."""
+
+
+def expand_objects(items: Sequence[str]) -> list[str]:
+    """Object names and files from names, files, folders and list files, in order.
+
+    An item is an object name (:data:`OBJECTS`); an OBJ/STL/URDF file; a folder, which
+    stands for every URDF under it (sorted by path), or every OBJ/STL when it holds no URDF
+    (a URDF's meshes belong to it); or a ``.txt`` list file with one such name or file per
+    line (``#`` starts a comment; relative paths are from the list's folder, and
+    :data:`PYBULLET_DATA` paths from the ``pybullet_data`` package).
+
+    Raises:
+        ValueError: An item is none of these or names a missing file; the message names it.
+    """
+    out: list[str] = []
+    for item in items:
+        path = Path(item)
+        if item in OBJECTS:
+            out.append(item)
+        elif path.is_dir():
+            found = sorted(path.rglob("*.urdf")) or sorted(
+                f for f in path.rglob("*") if f.suffix.lower() in _MESH_SUFFIXES)
+            if not found:
+                raise ValueError(f"object folder {item} holds no .urdf, .obj or .stl file")
+            out += [str(f) for f in found]
+        elif path.suffix.lower() == ".txt":
+            if not path.is_file():
+                raise ObjectFileNotFoundError(f"object list not found: {item}")
+            out += expand_objects([_list_entry(line, path) for line in
+                                   path.read_text().splitlines()
+                                   if line.split("#", 1)[0].strip()])
+        else:
+            ObjectSpec(item)  # names the bad item
+            out.append(item)
+    return out
+
+
+def _list_entry(line: str, listing: Path) -> str:
+    """A list file's line as a name or path (see :func:`expand_objects`)."""
+    entry = line.split("#", 1)[0].strip()
+    if entry in OBJECTS:
+        return entry
+    if entry.startswith(PYBULLET_DATA):
+        return str(Path(pybullet_data.getDataPath()) / entry[len(PYBULLET_DATA):])
+    return str(listing.parent / entry) if not Path(entry).is_absolute() else entry
 
 
 @dataclass(frozen=True)
@@ -182,9 +273,10 @@ def load_object(
         ObjectFileNotFoundError: For a missing file, or a missing mesh of a URDF.
     """
     spec = ObjectSpec(spec) if isinstance(spec, str) else spec
-    if spec.name in ("cube", "cylinder", "sphere"):
-        obj = _create_primitive(spec, client)
-    elif Path(spec.name).suffix.lower() == ".urdf" and spec.name not in OBJECT_NAMES:
+    named = OBJECTS.get(spec.name)
+    if named is not None and named.mesh is None:
+        obj = _create_primitive(spec, named, client)
+    elif named is None and Path(spec.name).suffix.lower() == ".urdf":
         obj = _load_urdf(spec, client)
     else:
         obj = _create_mesh_body(spec, client)
@@ -198,20 +290,20 @@ def load_object(
     return obj
 
 
-def _create_primitive(spec: ObjectSpec, client: int) -> LoadedObject:
-    """Create a PyBullet box, cylinder or sphere."""
+def _create_primitive(spec: ObjectSpec, named: NamedObject, client: int) -> LoadedObject:
+    """Create the PyBullet box, cylinder or sphere that ``named.planner`` names."""
     r = spec.size / 2
     half = np.full(3, r)
-    shape = {"cube": dict(shapeType=p.GEOM_BOX, halfExtents=half.tolist()),
+    shape = {"box": dict(shapeType=p.GEOM_BOX, halfExtents=half.tolist()),
              "cylinder": dict(shapeType=p.GEOM_CYLINDER, radius=r),
-             "sphere": dict(shapeType=p.GEOM_SPHERE, radius=r)}[spec.name]
+             "sphere": dict(shapeType=p.GEOM_SPHERE, radius=r)}[named.planner]
     # PyBullet names a cylinder's length "height" for collisions, "length" for visuals.
-    height = {"height": spec.size} if spec.name == "cylinder" else {}
+    height = {"height": spec.size} if named.planner == "cylinder" else {}
     collision = p.createCollisionShape(**shape, **height, physicsClientId=client)
-    visual = p.createVisualShape(**shape, length=spec.size, rgbaColor=_RGBA[spec.name],
+    visual = p.createVisualShape(**shape, length=spec.size, rgbaColor=named.rgba,
                                  physicsClientId=client)
     body = p.createMultiBody(spec.mass, collision, visual, physicsClientId=client)
-    return LoadedObject(body, spec, half, r, _PRIMITIVE[spec.name])
+    return LoadedObject(body, spec, half, r, named.planner)
 
 
 def _create_mesh_body(spec: ObjectSpec, client: int) -> LoadedObject:
@@ -220,56 +312,43 @@ def _create_mesh_body(spec: ObjectSpec, client: int) -> LoadedObject:
     The inertia is Bullet's, of the hulls' bounding box; the bottom offset includes the
     collision margin by which Bullet inflates the hulls, so the object doesn't drop on load.
     """
-    visual_file, collision_file, extents = _mesh_files(spec.name)
+    named = OBJECTS.get(spec.name)
+    visual_file, collision_file, extents = _mesh_files(spec.name, named)
     scale = [spec.size] * 3
     collision = p.createCollisionShape(p.GEOM_MESH, fileName=str(collision_file),
                                        meshScale=scale, physicsClientId=client)
     visual = p.createVisualShape(p.GEOM_MESH, fileName=str(visual_file), meshScale=scale,
-                                 rgbaColor=_RGBA.get(spec.name, _CUSTOM_RGBA),
+                                 rgbaColor=named.rgba if named else _CUSTOM_RGBA,
                                  physicsClientId=client)
     body = p.createMultiBody(spec.mass, collision, visual, physicsClientId=client)
     p.changeDynamics(body, -1, collisionMargin=_HULL_MARGIN, physicsClientId=client)
     half = extents * spec.size / 2
     return LoadedObject(body, spec, half, float(half[2]) + _HULL_MARGIN,
-                        _PRIMITIVE.get(spec.name, "box"))
+                        named.planner if named else "box")
 
 
-def _mesh_files(name: str) -> tuple[Path, Path, np.ndarray]:
+def _mesh_files(name: str, named: NamedObject | None) -> tuple[Path, Path, np.ndarray]:
     """Return (visual OBJ, collision OBJ, extents) of a mesh object at canonical unit size.
 
-    Both files live in the disk cache, so only the first call for a mesh runs coacd. The duck
-    collides through the convex decomposition PyBullet ships with it (duck_vhacd.obj): coacd
-    needs ~7 s on its 4 k triangles and gives no better hulls.
+    Both files live in the disk cache, so only the first call for a mesh runs coacd; an
+    object that ships its hulls (``NamedObject.hulls``) collides through them instead.
     """
-    mesh = _source_mesh(name)
+    mesh = named.mesh() if named is not None and named.mesh is not None else read_mesh(Path(name))
     transform = canonical_transform(mesh)
     mesh.apply_transform(transform)
     visual = cache_dir("meshes") / f"{mesh_hash(mesh)}.obj"
     if not visual.is_file():
         write_obj(visual, [mesh])
-    if name == "duck":
-        hulls = load_hulls(Path(pybullet_data.getDataPath()) / "duck_vhacd.obj")
+    if named is not None and named.hulls is not None:
+        hulls = named.hulls()
         for hull in hulls:
-            hull.apply_transform(transform @ _DUCK_UP)
+            hull.apply_transform(transform)
         collision = cache_dir("meshes") / f"{mesh_hash(mesh)}_vhacd.obj"
         if not collision.is_file():
             write_obj(collision, hulls)
     else:
         collision = convex_decomposition(mesh)
     return visual, collision, np.asarray(mesh.extents, dtype=np.float64)
-
-
-def _source_mesh(name: str) -> trimesh.Trimesh:
-    """Return a named object's mesh (z up), or read a user's OBJ/STL file."""
-    if name == "nut":
-        return hex_nut_mesh()
-    if name == "mechanical_part":
-        return u_bracket_mesh()
-    path = Path(pybullet_data.getDataPath()) / "duck.obj" if name == "duck" else Path(name)
-    mesh = read_mesh(path)
-    if name == "duck":
-        mesh.apply_transform(_DUCK_UP)
-    return mesh
 
 
 _Shape = tuple[np.ndarray, str, np.ndarray]

@@ -173,7 +173,8 @@ def run(config_name: str, overrides: list[str], iterations: int, out: Path,
                     _linearization_error(stale_lin, samples[m], policy))
                 row.setdefault("fresh_fit_error", []).append(
                     _linearization_error(fresh_lin, samples[m], policy))
-            if previous is not None:
+            regression = all(p is not None for p in algorithm.policy_priors)
+            if previous is not None and regression:
                 for strength in STRENGTHS:
                     row[f"linearization_error_held_out_strength{strength:g}"] = [
                         _linearization_error(previous["final_fit"][strength][m], samples[m],
@@ -181,6 +182,15 @@ def run(config_name: str, overrides: list[str], iterations: int, out: Path,
                 row["policy_change_on_new_samples"] = [
                     _linearization_error(_mean_as_controller(previous["policy_mu"], samples[m]),
                                          samples[m], policy) for m in range(M)]
+            row["teacher_covariance_trace"] = [
+                float(np.trace(c.pol_covar, axis1=1, axis2=2).mean())
+                for c in algorithm.controllers]
+            row["policy_covariance_trace"] = float(np.trace(policy.pol_covar))
+            noise_free = [setup.state_agent.sample(c, m, np.random.default_rng(0), noisy=False)
+                          for m, c in enumerate(algorithm.controllers)]
+            row["teacher_noise_free_cost"] = [
+                float(algorithm.cost.evaluate(s.X, s.U, s.success).l.sum()) for s in noise_free]
+            row["teacher_noise_free_success"] = [bool(s.success) for s in noise_free]
             results = evaluate_policy(policy, setup.image_agent, policy_trials,
                                       config.placement, progress=False,
                                       seed=int(np.random.SeedSequence([config.seed, 99, it])
@@ -189,7 +199,7 @@ def run(config_name: str, overrides: list[str], iterations: int, out: Path,
             if "step" in captured:
                 row["step"] = captured["step"]
             final_fit: dict[float, list[LinearGaussianController]] = {}
-            for strength in STRENGTHS:
+            for strength in STRENGTHS if regression else ():
                 final_fit[strength] = []
                 for m in range(M):
                     prior = algorithm.policy_priors[m]

@@ -9,17 +9,19 @@ import time
 from tqdm import tqdm
 
 from envs.config import ConditionConfig, WorldConfig
-from envs.objects import OBJECT_NAMES, SIZE_RANGE
+from envs.objects import SIZE_RANGE, TEST_SET
 from envs.scripted import scripted_grasp_success
 from envs.world import GraspWorld
+from gps_cli.objects import object_list
 
 __all__ = ["add_arguments", "run"]
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Options of ``gps check-env``."""
-    parser.add_argument("objects", nargs="*", default=list(OBJECT_NAMES),
-                        help="object names or OBJ/STL/URDF paths (default: the six objects)")
+    parser.add_argument("objects", nargs="*", default=list(TEST_SET),
+                        help="object names, OBJ/STL/URDF files, folders of them or .txt "
+                             "lists of them (default: the six objects of Table I)")
     parser.add_argument("--size", type=_size, default=0.036, help="object size in metres")
 
 
@@ -39,6 +41,7 @@ def _size(text: str) -> float:
 def run(args: argparse.Namespace) -> int:
     """Grasp each object once from the nominal posture; exit 1 if any grasp fails."""
     start = time.perf_counter()
+    args.objects = object_list(args.objects, "objects")
     world = GraspWorld(WorldConfig(object_size=args.size),
                        [ConditionConfig(name) for name in args.objects])
     rows = []

@@ -10,21 +10,24 @@ import json
 import time
 from pathlib import Path
 
+from gps_cli.objects import object_list
+
 __all__ = ["add_arguments", "run"]
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Options of ``gps eval``."""
     from envs.agent import ABLATIONS
-    from envs.objects import OBJECT_NAMES
+    from envs.objects import TEST_SET
     from pipelines.evaluation import AXES
     from pipelines.sweep.backends import BACKENDS
 
     sub = parser.add_subparsers(dest="experiment", required=True)
     common = argparse.ArgumentParser(add_help=False)
     common.add_argument("run_dirs", nargs="+", type=Path, help="finished training runs")
-    common.add_argument("--objects", nargs="+", default=list(OBJECT_NAMES),
-                        help="object names or OBJ/STL/URDF paths (default: the six)")
+    common.add_argument("--objects", nargs="+", default=list(TEST_SET),
+                        help="object names, OBJ/STL/URDF files, folders of them or .txt "
+                             "lists of them (default: the six objects of Table I)")
     common.add_argument("--region", nargs=2, type=float, metavar=("X", "Y"),
                         help="side lengths of the placement rectangle, cm (default: the "
                              "policy's training region)")
@@ -86,6 +89,7 @@ def run(args: argparse.Namespace) -> int:
         raise InputError(f"--trials must be >= 1, got {args.trials}")
     if args.torch_threads < 1 or args.workers < 1:
         raise InputError("--torch-threads and --workers must be >= 1")
+    objects = object_list(args.objects, "--objects")
     start = time.perf_counter()
     refs = [load_policy_ref(d) for d in args.run_dirs]
     backend = make_backend(args.backend, args.workers, args.address)
@@ -95,7 +99,7 @@ def run(args: argparse.Namespace) -> int:
         region=None if args.region is None else (args.region[0] / 100, args.region[1] / 100),
         jitter=None if args.position_noise is None else args.position_noise / 100,
         posture_error=(error[0] / 100, error[1] / 100, error[2]))
-    common = {"objects": list(args.objects), "trials": args.trials, "placement": placement,
+    common = {"objects": objects, "trials": args.trials, "placement": placement,
               "seed": args.seed, "threads": threads, "ablate": args.ablate,
               "progress": (not args.no_progress and args.workers == 1
                            and args.backend == "local")}

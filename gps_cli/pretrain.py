@@ -12,6 +12,8 @@ import argparse
 import time
 from pathlib import Path
 
+from gps_cli.objects import object_list
+
 __all__ = ["add_arguments", "run"]
 
 
@@ -79,7 +81,8 @@ def run(args: argparse.Namespace) -> int:
               f"object points on held-out images {1000 * history['val_object_error'][0]:.1f} mm")
     print(f"  saved to {out}")
     if args.objects:
-        errors = localisation_errors(model, config.world, list(args.objects), targets,
+        errors = localisation_errors(model, config.world, object_list(args.objects, "--objects"),
+                                     targets,
                                      config.placement.region, config.positions[0],
                                      args.trials, config.seed)
         print(f"object estimate error over the {100 * config.placement.region[0]:g} x "

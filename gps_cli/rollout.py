@@ -7,6 +7,8 @@ import dataclasses
 import math
 from pathlib import Path
 
+from gps_cli.objects import object_list
+
 __all__ = ["add_arguments", "run"]
 
 
@@ -44,6 +46,8 @@ def run(args: argparse.Namespace) -> int:
     torch.set_num_threads(1)  # one frame at a time: more threads only wait
     if args.video is not None and args.video.suffix.lower() != ".mp4":
         raise InputError(f"--video {args.video}: the video is written as MP4; give a .mp4 path")
+    if args.object is not None:
+        object_list([args.object], "--object")
     path = args.run_dir / "policy.pt"
     if not path.is_file():
         raise InputError(f"{path} not found (is {args.run_dir} a finished run?)")

@@ -5,7 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 from envs.agent import ABLATIONS
-from envs.objects import OBJECT_NAMES
+from envs.objects import TEST_SET, expand_objects
 from pipelines.evaluation.jobs import PlacementOverride
 from pipelines.evaluation.robustness import AXES, DEFAULT_OFFSETS
 
@@ -23,9 +23,10 @@ def _check_ablations(ablations: tuple[str, ...], section: str) -> None:
 class GeneralizationConfig:
     """Beltran-Hernandez et al. Table I: every run's policy on every object."""
 
-    objects: tuple[str, ...] = OBJECT_NAMES
-    """Test objects: names or mesh/URDF paths (default: the three primitives and the three
-    novel objects)."""
+    objects: tuple[str, ...] = TEST_SET
+    """Test objects: names, mesh/URDF files, folders of them or ``.txt`` lists of them
+    (``envs.objects.expand_objects``; default: the three primitives and the three novel
+    objects)."""
     trials: int = 20
     """Rollouts per policy and object (Beltran-Hernandez et al.: 20)."""
     posture_error_cm: tuple[float, float] = (0.0, 0.0)
@@ -37,6 +38,7 @@ class GeneralizationConfig:
 
     def __post_init__(self) -> None:
         _check_ablations(self.ablations, "generalization")
+        expand_objects(self.objects)
 
     def placement(self) -> PlacementOverride:
         """The trials' placement: the policy's training region, this posture error."""
@@ -50,8 +52,8 @@ class RobustnessConfig:
 
     runs: tuple[str, ...] | None = None
     """Which runs (config names) to test; None: all (Beltran-Hernandez et al. test the best two)."""
-    objects: tuple[str, ...] = OBJECT_NAMES
-    """Test objects."""
+    objects: tuple[str, ...] = TEST_SET
+    """Test objects, as ``generalization.objects``."""
     axes: tuple[str, ...] = ("x",)
     """Error axes: ``x``, ``y`` (cm) and ``yaw`` (degrees)."""
     offsets_cm: tuple[float, ...] = DEFAULT_OFFSETS["x"]
@@ -65,6 +67,7 @@ class RobustnessConfig:
 
     def __post_init__(self) -> None:
         _check_ablations(self.ablations, "robustness")
+        expand_objects(self.objects)
         bad = [a for a in self.axes if a not in AXES]
         if bad:
             raise ValueError(f"robustness.axes: unknown axis {bad[0]!r}; expected {sorted(AXES)}")

@@ -27,6 +27,7 @@ from typing import Any
 
 import numpy as np
 
+from envs.objects import expand_objects
 from gps.utils.config import to_dict
 from gps.utils.io import atomic_write_bytes, atomic_write_text
 from gps.utils.keys import content_key
@@ -125,14 +126,14 @@ def run_sweep(config: SweepConfig, out: Path, backend: Backend) -> dict[str, Any
     if config.generalization is not None:
         g = config.generalization
         eval_jobs += [Job(f"{r}{_suffix(a)} generalization", generalization_job, {
-            "ref": refs[r], "objects": list(g.objects), "trials": g.trials,
+            "ref": refs[r], "objects": expand_objects(g.objects), "trials": g.trials,
             "placement": g.placement(), "seed": runs[r][1].seed, "ablate": a})
             for a in (None, *g.ablations) for r in runs]
     if config.robustness is not None:
         rb = config.robustness
         chosen = [r for r in runs if rb.runs is None or runs[r][0] in rb.runs]
         eval_jobs += [Job(f"{r}{_suffix(a)} robustness {axis}", robustness_job, {
-            "ref": refs[r], "objects": list(rb.objects), "axis": axis,
+            "ref": refs[r], "objects": expand_objects(rb.objects), "axis": axis,
             "offsets": rb.offsets(axis), "trials": rb.trials, "seed": runs[r][1].seed,
             "ablate": a})
             for axis in rb.axes for a in (None, *rb.ablations) for r in chosen]

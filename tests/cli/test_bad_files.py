@@ -63,3 +63,11 @@ def test_corrupt_training_checkpoint_on_resume(refused, tmp_path):
     prepare_run_dir(run, load_run_config("quickstart")[0], resume=False)
     (run / "checkpoint.pt").write_bytes(b"\x80\x02garbage")
     refused("train", "quickstart", "--resume", "--out", run, match="checkpoint.pt")
+
+
+@pytest.mark.parametrize("command", [["rollout", "run", "--object"], ["eval", "generalization",
+                                                                       "run", "--objects"],
+                                     ["check-env"]])
+def test_unknown_objects_are_refused_by_every_command(refused, command):
+    line = refused(*command, "nosuchobject", match="unknown object 'nosuchobject'")
+    assert "--object" in line or command == ["check-env"]

@@ -2,6 +2,7 @@
 
 import argparse
 import math
+from pathlib import Path
 
 import coacd
 import numpy as np
@@ -268,3 +269,50 @@ def test_check_env_refuses_a_bad_size(value, capsys):
     assert caught.value.code == 2
     assert f"argument --size: {value!r} is not an object size" in capsys.readouterr().err
     assert parser.parse_args(["--size", "0.04"]).size == 0.04
+
+
+def test_object_sets_expand_from_folders_and_lists(tmp_path):
+    import pybullet_data
+
+    from envs.objects import expand_objects
+
+    folder = tmp_path / "shapes"
+    for i in (2, 0, 1):
+        (folder / f"{i:03d}").mkdir(parents=True)
+        (folder / f"{i:03d}" / f"{i:03d}.urdf").write_text(
+            _robot(_link("base", '<box size="0.02 0.02 0.03"/>')))
+        (folder / f"{i:03d}" / "visual.obj").write_text("")  # a URDF's mesh, not an object
+    urdfs = [str(folder / f"{i:03d}" / f"{i:03d}.urdf") for i in range(3)]
+    assert expand_objects([str(folder)]) == urdfs
+    listing = tmp_path / "set.txt"
+    listing.write_text("# a test set\nduck\nshapes/001/001.urdf  # relative to the list\n\n"
+                       "pybullet_data/random_urdfs/000/000.urdf\n")
+    assert expand_objects(["cube", str(listing)]) == [
+        "cube", "duck", str(tmp_path / "shapes/001/001.urdf"),
+        str(Path(pybullet_data.getDataPath()) / "random_urdfs/000/000.urdf")]
+    listing.write_text("duck\nshapes/009.urdf\n")
+    with pytest.raises(ObjectFileNotFoundError, match="shapes/009.urdf"):
+        expand_objects([str(listing)])
+    with pytest.raises(ValueError, match="unknown object 'duckk'"):
+        expand_objects(["duckk"])
+    (tmp_path / "empty").mkdir()
+    with pytest.raises(ValueError, match="empty holds no"):
+        expand_objects([str(tmp_path / "empty")])
+
+
+def test_shipping_an_object_is_one_table_entry(monkeypatch):
+    """A new entry of ``OBJECTS`` alone gives an object with its mesh, colour and planner."""
+    from envs import objects
+
+    monkeypatch.setitem(objects.OBJECTS, "tall_box",
+                        objects.NamedObject("box", (0.1, 0.2, 0.3, 1.0),
+                                            lambda: trimesh.creation.box((1.0, 1.0, 2.0))))
+    client = p.connect(p.DIRECT)
+    try:
+        obj = load_object("tall_box", client, (0.0, 0.0, TABLE_TOP))
+        assert obj.primitive == "box"
+        np.testing.assert_allclose(obj.half_extents, [SIZE / 4, SIZE / 4, SIZE / 2], rtol=1e-6)
+        color = p.getVisualShapeData(obj.body_id, physicsClientId=client)[0][7]
+        np.testing.assert_allclose(color, (0.1, 0.2, 0.3, 1.0))
+    finally:
+        p.disconnect(client)
