@@ -24,8 +24,12 @@ if "BaxterGrasp-v0" not in gym.registry:
 
 
 def __getattr__(name: str) -> Any:
-    if name in ("GraspWorld", "STATE_SLICES"):
-        from envs import world
+    if name == "GraspWorld":
+        from envs.world import GraspWorld
 
-        return getattr(world, name)
+        return GraspWorld
+    if name == "STATE_SLICES":
+        from envs.layout import STATE_SLICES
+
+        return STATE_SLICES
     raise AttributeError(f"module 'envs' has no attribute {name!r}")

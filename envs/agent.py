@@ -20,7 +20,8 @@ from collections.abc import Callable
 import numpy as np
 
 from envs.config import PlacementConfig
-from envs.world import STATE_SLICES, GraspWorld
+from envs.layout import STATE_SLICES, observed_state_dim
+from envs.world import GraspWorld
 from gps.agent import Policy
 from gps.sample import Sample
 
@@ -65,7 +66,7 @@ class GraspAgent:
         self.image_shape = (3, cam.height, cam.width)
         self.dX = GraspWorld.dX
         self.dU = GraspWorld.dU
-        self.state_dim = self.dX + (9 if observe_posture else 0)
+        self.state_dim = observed_state_dim(observe_posture)
         """Non-image numbers of an observation."""
         self.dO = (int(np.prod(self.image_shape)) if images else 0) + self.state_dim
         self.state_columns = self.dO - self.state_dim + np.arange(self.dX)

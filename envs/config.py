@@ -57,7 +57,7 @@ class ConditionConfig:
     """One training or test condition: an object, its pose on the table and the arm's start."""
 
     object: str = "cube"
-    """Object name (see ``envs.objects.OBJECT_NAMES``) or a path to an OBJ/STL/URDF file."""
+    """Object name (see ``envs.objects.OBJECTS``) or a path to an OBJ/STL/URDF file."""
     position: tuple[float, float] = (0.68, -0.50)
     """Object centre (x, y) on the table in the robot base frame, metres."""
     yaw: float = 0.0

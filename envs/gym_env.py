@@ -25,7 +25,8 @@ import gymnasium as gym
 import numpy as np
 
 from envs.config import ConditionConfig, PlacementConfig, WorldConfig
-from envs.world import STATE_SLICES, GraspWorld
+from envs.layout import STATE_SLICES
+from envs.world import GraspWorld
 
 __all__ = ["REWARDS", "BaxterGraspEnv"]
 

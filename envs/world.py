@@ -28,15 +28,12 @@ import pybullet as p
 from envs.camera import Camera
 from envs.config import ConditionConfig, WorldConfig
 from envs.grasp_posture import grasp_posture, top_grasp_pose
+from envs.layout import STATE_DIM, STATE_SLICES
 from envs.objects import LoadedObject, ObjectFileError, ObjectSpec, load_object
 from envs.quiet import quiet_output
 from envs.robot import ARM_JOINTS, BaxterArm
 
 __all__ = ["GraspWorld", "STATE_SLICES"]
-
-STATE_SLICES = {"q": slice(0, 7), "qdot": slice(7, 14), "eef": slice(14, 23),
-                "eef_vel": slice(23, 32)}
-"""Layout of the state ``x = [q (7), q̇ (7), eef − grasp posture (9), eef velocity (9)]``."""
 
 _FLOOR = -0.93  # floor height under Baxter's pedestal, metres
 _TABLE_CENTER = (0.75, -0.40)
@@ -66,7 +63,7 @@ class GraspWorld:
         ValueError: No condition, an unknown object name, or bad values (named in the message).
     """
 
-    dX = 32
+    dX = STATE_DIM
     dU = 7
 
     def __init__(self, config: WorldConfig, conditions: Sequence[ConditionConfig]):

@@ -39,6 +39,7 @@ def run(args: argparse.Namespace) -> int:
     from envs.agent import GraspAgent
     from envs.camera import Camera
     from envs.config import ConditionConfig
+    from envs.layout import STATE_SLICES
     from envs.world import GraspWorld
     from gps.utils.errors import InputError
     from pipelines.visuomotor.policy import load_policy
@@ -76,8 +77,9 @@ def run(args: argparse.Namespace) -> int:
                               observer=observer)
     finally:
         world.close()
+    gap = np.linalg.norm(sample.X[-1, STATE_SLICES["eef"]])
     print(f"{name}: {'held' if sample.success else 'dropped'}; gripper 3-point distance to the "
-          f"true posture before the grasp {np.linalg.norm(sample.X[-1, 14:23]) * 100:.1f} cm")
+          f"true posture before the grasp {gap * 100:.1f} cm")
     if args.video:
         _write_video(args.video, frames, config.world.control_hz)
         print(f"video: {args.video} ({len(frames)} frames)")

@@ -44,8 +44,6 @@ __all__ = ["CNNPolicy", "CNNPolicyConfig", "flatten_observation"]
 _CHANNELS = 3
 _OBJECT_POINTS = 9
 """The object head's outputs: the object's 3 posture points, standardised."""
-_EEF = slice(14, 23)
-_POSTURE = slice(32, 41)
 RELATIVE_SCALE = 0.05
 """Metres per unit of the gripper-to-estimated-object input (the scale of an approach)."""
 
@@ -67,6 +65,13 @@ class CNNPolicyConfig:
     object_points: bool = False
     """Feed an estimate of the object's 3 posture points (9 numbers, from the feature points)
     to the fully connected layers (see the module docstring)."""
+    eef_columns: tuple[int, int] | None = None
+    """(start, stop) of the gripper's 3 points in the state input (``envs.layout``), relative
+    to the posture when ``posture_columns`` is set, else absolute; ``object_points`` needs
+    them."""
+    posture_columns: tuple[int, int] | None = None
+    """(start, stop) of the observed grasp posture's 3 points in the state input; None: no
+    posture input."""
     object_hidden: int = 64
     """Width of the object head's hidden ELU layer (the distance regressor's)."""
     fc_feature_points: bool = True
@@ -83,6 +88,15 @@ class CNNPolicyConfig:
         if not (self.fc_feature_points or self.object_points):
             raise ValueError("fc_feature_points=False needs object_points: the fully connected "
                              "layers would not see the image at all")
+        for name in ("eef_columns", "posture_columns"):
+            columns = getattr(self, name)
+            if columns is not None and not (0 <= columns[0] and columns[1] - columns[0]
+                                            == _OBJECT_POINTS and columns[1] <= self.state_dim):
+                raise ValueError(f"{name} must be 9 columns of the state input (state_dim "
+                                 f"{self.state_dim}), got {columns}")
+        if self.object_points and self.eef_columns is None:
+            raise ValueError("object_points needs eef_columns: the gripper's points in the "
+                             "state input")
         if self.image_size < 23:  # 7x7/2 then two unpadded 5x5 need at least 23 pixels
             raise ValueError(f"image_size must be >= 23 pixels, got {self.image_size}")
 
@@ -129,9 +143,6 @@ class CNNPolicy(nn.Module):
         self.trunk = ConvTrunk(cfg.filters, in_channels=_CHANNELS)
         self.object_head: nn.Sequential | None = None
         if cfg.object_points:
-            if cfg.state_dim not in (32, 41):
-                raise ValueError(f"object_points needs the grasp state layout (state_dim 32 or "
-                                 f"41), got state_dim {cfg.state_dim}")
             self.object_head = nn.Sequential(
                 nn.Linear(self.trunk.out_features, cfg.object_hidden), nn.ELU(),
                 nn.Linear(cfg.object_hidden, _OBJECT_POINTS))
@@ -195,9 +206,11 @@ class CNNPolicy(nn.Module):
         parts = [features] if self.config.fc_feature_points else []
         if self.object_head is not None:
             estimate = self.object_head(features)
-            eef = state[:, _EEF]
-            if state.shape[1] > _POSTURE.start:
-                eef = eef + state[:, _POSTURE]
+            cfg = self.config
+            assert cfg.eef_columns is not None
+            eef = state[:, slice(*cfg.eef_columns)]
+            if cfg.posture_columns is not None:
+                eef = eef + state[:, slice(*cfg.posture_columns)]
             relative = eef - (estimate * self.object_std + self.object_mean)
             parts += [estimate, relative / RELATIVE_SCALE]
         parts.append(state)

@@ -9,6 +9,7 @@ from typing import TYPE_CHECKING, Any, Literal
 
 from configs import config_path
 from envs.config import ConditionConfig, PlacementConfig, WorldConfig
+from envs.layout import POSTURE, STATE_SLICES, observed_state_dim
 from gps.algorithms import AlgorithmConfig, algorithm_names, settings_type
 from gps.controllers.initializers import InitLQRConfig
 from gps.cost import ActionCostConfig, EndEffectorCostConfig, GraspCostConfig
@@ -24,8 +25,7 @@ from models.cnn_policy import CNNPolicyConfig
 if TYPE_CHECKING:
     from pipelines.pretrain.regressor import Pretraining
 
-GRASP_STATE_DIM = 32
-"""Robot state numbers of an observation (``envs.world.GraspWorld.dX``)."""
+_EEF = STATE_SLICES["eef"]
 
 __all__ = ["CostConfig", "EvaluationConfig", "NetworkConfig", "PolicyConfig", "RunConfig",
            "StageConfig", "load_run_config", "run_config_from_dict"]
@@ -36,8 +36,10 @@ class CostConfig:
     """Beltran-Hernandez et al. eq. (1)-(2): end-effector distance, torques, final grasp outcome."""
 
     eef: EndEffectorCostConfig = field(default_factory=lambda: EndEffectorCostConfig(
-        start=14, size=9, w_l2=10.0, w_log=1.0, alpha=1e-5, final_weight=10.0))
-    """Distance of the 3 gripper points to the grasp posture (state entries 14..22)."""
+        start=_EEF.start, size=_EEF.stop - _EEF.start, w_l2=10.0, w_log=1.0, alpha=1e-5,
+        final_weight=10.0))
+    """Distance of the 3 gripper points to the grasp posture (the state's ``eef`` entries,
+    ``envs.layout``)."""
     action: ActionCostConfig = field(default_factory=lambda: ActionCostConfig(w_u=1e-3))
     """Torque penalty ``w_u·‖u‖²`` (Nm²). Beltran-Hernandez et al.'s w_u = 1 is for their own units;
     with Baxter's torques in Nm it would forbid moving, so we scale it down."""
@@ -301,13 +303,15 @@ class RunConfig:
     @property
     def network(self) -> CNNPolicyConfig:
         """The CNN's full config: the layer sizes, the camera's resolution, the state size."""
-        net = self.policy.network
+        net, posture = self.policy.network, self.policy.observe_posture
         return CNNPolicyConfig(filters=net.filters, fc_units=net.fc_units,
                                object_points=net.object_points,
                                fc_feature_points=net.fc_feature_points,
                                image_size=self.world.camera.width,
-                               state_dim=GRASP_STATE_DIM + (9 if self.policy.observe_posture
-                                                            else 0))
+                               state_dim=observed_state_dim(posture),
+                               eef_columns=(_EEF.start, _EEF.stop),
+                               posture_columns=(POSTURE.start, POSTURE.stop) if posture
+                               else None)
 
     def conditions(self) -> list[ConditionConfig]:
         """The training conditions, objects × positions."""

@@ -179,3 +179,25 @@ def test_an_episode_does_not_depend_on_the_episodes_before_it():
     finally:
         for world in worlds:
             world.close()
+
+
+def test_one_layout_wires_the_observation_the_network_and_the_cost(six_object_world):
+    """The agent's observation, the CNN's object-relative input and the cost's gripper entries
+    all read ``envs.layout``: the gripper's absolute points are eef + posture in the
+    observation, and the cost and the network take the same columns."""
+    from envs.agent import GraspAgent
+    from envs.layout import POSTURE, STATE_SLICES, observed_state_dim
+    from pipelines.visuomotor.config import RunConfig
+
+    world = six_object_world
+    agent = GraspAgent(world, images=False, observe_posture=True)
+    x = world.reset(0)
+    obs = agent.observation(x)
+    eef = STATE_SLICES["eef"]
+    np.testing.assert_allclose(obs[eef] + obs[POSTURE], world.eef_points(), atol=1e-6)
+    np.testing.assert_array_equal(obs[agent.state_columns][eef.stop:], x[eef.stop:])
+    config = RunConfig()
+    assert config.network.state_dim == observed_state_dim(True) == agent.state_dim
+    assert config.network.eef_columns == (eef.start, eef.stop)
+    assert config.network.posture_columns == (POSTURE.start, POSTURE.stop)
+    assert (config.cost.eef.start, config.cost.eef.size) == (eef.start, eef.stop - eef.start)

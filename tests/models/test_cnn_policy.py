@@ -113,7 +113,7 @@ def test_same_seed_same_network():
 def test_object_head_starts_as_the_regressors_object_estimate(outputs, rows):
     torch.manual_seed(7)
     regressor = DistanceRegressor(output_dim=outputs)
-    policy = make_policy(seed=1, object_points=True)
+    policy = make_policy(seed=1, object_points=True, eef_columns=(14, 23), posture_columns=(32, 41))
     policy.load_conv_from(regressor)
     policy.load_object_head_from(regressor, rows)
     image, state = random_batch(3)
@@ -134,6 +134,7 @@ def test_without_fc_feature_points_the_image_acts_only_through_the_object_estima
         fc_feature_points):
     torch.manual_seed(0)
     net = CNNPolicy(CNNPolicyConfig(image_size=32, state_dim=41, object_points=True,
+                                    eef_columns=(14, 23), posture_columns=(32, 41),
                                     fc_feature_points=fc_feature_points))
     assert net.object_head is not None
     with torch.no_grad():  # an object head that answers the same estimate for every image
