@@ -27,3 +27,17 @@ def test_the_reference_holds_every_field_of_the_run_configs():
     assert "stage1.iterations" in [k for k, *_ in rows(RunConfig)]
     docs = field_docs(REPSRunConfig)
     assert docs["epsilon"] == "KL bound per update."
+
+
+def test_the_reference_has_every_algorithms_settings_and_the_sweep_file():
+    """A new algorithm's settings, or a new sweep key, shows up in the reference."""
+    import dataclasses
+
+    from gps.algorithms.registry import algorithm_class, algorithm_names
+
+    text = (ROOT / "docs" / "configs.md").read_text()
+    for name in algorithm_names():
+        assert f"### `{name}`" in text
+        for field in dataclasses.fields(algorithm_class(name).Settings):
+            assert f"`stageN.settings.{field.name}`" in text, (name, field.name)
+    assert "`generalization.objects`" in text and "`robustness.offsets_cm`" in text

@@ -30,6 +30,8 @@ SECTIONS = (
      "pipelines.visuomotor.config", "RunConfig", "--set key.sub=value"),
     ("Regrasp run config (`gps regrasp`, `configs/regrasp.yaml`)",
      "regrasp.config", "RegraspConfig", "gps regrasp SUBCOMMAND --config FILE"),
+    ("Sweep file (`gps sweep`, `configs/generalization.yaml`)",
+     "pipelines.sweep.config", "SweepConfig", "a key of the sweep's YAML file"),
 )
 """(title, module, top-level dataclass, how a user sets a value) of each section."""
 
@@ -38,7 +40,19 @@ EXTRA_MODULES = ("envs.config",)
 
 
 def field_docs(cls: type) -> dict[str, str]:
-    """The docstring under each field of dataclass ``cls``, by field name (may be empty)."""
+    """The docstring under each field of dataclass ``cls``, by field name (may be empty).
+
+    A field it inherits has the docstring its base class gives it.
+    """
+    docs: dict[str, str] = {}
+    for base in reversed(cls.__mro__):
+        if base is not cls and dataclasses.is_dataclass(base):
+            docs.update(field_docs(base))
+    return {**docs, **_own_field_docs(cls)}
+
+
+def _own_field_docs(cls: type) -> dict[str, str]:
+    """The docstrings under the fields that ``cls``'s own body declares."""
     try:
         tree = ast.parse(inspect.getsource(cls).lstrip())
     except (OSError, TypeError):
@@ -78,10 +92,17 @@ def _namespace(cls: type) -> dict[str, Any]:
 
 def type_hints(cls: type) -> dict[str, Any]:
     """The resolved field types of ``cls`` (the annotation's text where one cannot resolve)."""
-    try:
-        return typing.get_type_hints(cls, globalns=_namespace(cls))
-    except (NameError, TypeError):
-        return {f.name: f.type for f in dataclasses.fields(cls)}
+    hints: dict[str, Any] = {}
+    for base in reversed(cls.__mro__):  # each class's annotations in its own module's names
+        if not dataclasses.is_dataclass(base):
+            continue
+        own = set(vars(base).get("__annotations__", {}))
+        try:
+            resolved = typing.get_type_hints(base, globalns=_namespace(base))
+        except (NameError, TypeError):
+            resolved = {f.name: f.type for f in dataclasses.fields(base)}
+        hints.update({k: v for k, v in resolved.items() if k in own})
+    return hints
 
 
 def type_name(tp: Any) -> str:
@@ -173,11 +194,30 @@ def rows(cls: type, prefix: str = "", instance: Any = None,
     return out
 
 
-def table(cls: type) -> list[str]:
-    """The markdown table of ``cls``'s fields."""
+def table(cls: type, prefix: str = "") -> list[str]:
+    """The markdown table of ``cls``'s fields, their keys under ``prefix``."""
     lines = ["| key | type | default | meaning |", "|---|---|---|---|"]
-    lines += [f"| `{k}` | `{_cell(t)}` | {d} | {m} |" for k, t, d, m in rows(cls)]
+    lines += [f"| `{k}` | `{_cell(t)}` | {d} | {m} |" for k, t, d, m in rows(cls, prefix)]
     return lines
+
+
+def algorithm_sections() -> list[str]:
+    """One section per registered algorithm: its own ``Settings`` (``stageN.settings``)."""
+    from gps.algorithms.registry import algorithm_class, algorithm_names
+
+    out = ["## Algorithm settings (`stageN.settings`)", "",
+           "Each stage's `algorithm` names a registered algorithm; its `settings` mapping is "
+           "that algorithm's own dataclass, below (an unknown key is an error).", ""]
+    for name in algorithm_names():
+        cls = algorithm_class(name)
+        settings = cls.Settings
+        doc = (inspect.getdoc(cls) or "").splitlines()
+        out += [f"### `{name}` (`{cls.__module__}.{cls.__name__}`)", "",
+                doc[0] if doc else "", ""]
+        out += (table(settings, "stageN.settings.") if dataclasses.fields(settings)
+                else ["No settings of its own."])
+        out.append("")
+    return out
 
 
 def render() -> str:
@@ -196,6 +236,8 @@ def render() -> str:
         doc = inspect.getdoc(cls) or ""
         out += [f"## {title}", "", f"`{module}.{name}`: {doc.splitlines()[0] if doc else ''} "
                 f"Set a value with `{how}`.", "", *table(cls), ""]
+        if name == "RunConfig":
+            out += algorithm_sections()
     for module in EXTRA_MODULES:
         mod = importlib.import_module(module)
         for name, cls in sorted(vars(mod).items()):
