@@ -13,12 +13,12 @@ set: [torch_threads=1]
 generalization:
   objects: [cylinder, cube, sphere, duck, nut, mechanical_part]
   trials: 10
-  posture_error_cm: [1.0, 1.0]
-  posture_error_deg: 10
+  posture_error: [0.01, 0.01]   # metres
+  posture_error_yaw: 10         # degrees
   ablations: [image]
 robustness:
   runs: [sphere_cylinder_cube]
   axes: [x, y, yaw]
-  offsets_cm: [0.5, 1.0, 1.5]
-  offsets_deg: [5, 10, 15]
+  offsets: [0.005, 0.01, 0.015]  # metres, along x and y
+  offsets_yaw: [5, 10, 15]       # degrees
   trials: 10

@@ -40,4 +40,4 @@ def test_the_reference_has_every_algorithms_settings_and_the_sweep_file():
         assert f"### `{name}`" in text
         for field in dataclasses.fields(algorithm_class(name).Settings):
             assert f"`stageN.settings.{field.name}`" in text, (name, field.name)
-    assert "`generalization.objects`" in text and "`robustness.offsets_cm`" in text
+    assert "`generalization.objects`" in text and "`robustness.offsets`" in text

@@ -29,9 +29,9 @@ class GeneralizationConfig:
     objects)."""
     trials: int = 20
     """Rollouts per policy and object (Beltran-Hernandez et al.: 20)."""
-    posture_error_cm: tuple[float, float] = (0.0, 0.0)
-    """Half-widths (x, y) of a uniform random posture error per trial, centimetres."""
-    posture_error_deg: float = 0.0
+    posture_error: tuple[float, float] = (0.0, 0.0)
+    """Half-widths (x, y) of a uniform random posture error per trial, metres."""
+    posture_error_yaw: float = 0.0
     """Half-width of a uniform random posture yaw error per trial, degrees."""
     ablations: tuple[str, ...] = ()
     """Also evaluate every policy with each of these withheld (``image``, ``posture``)."""
@@ -42,8 +42,8 @@ class GeneralizationConfig:
 
     def placement(self) -> PlacementOverride:
         """The trials' placement: the policy's training region, this posture error."""
-        x, y = self.posture_error_cm
-        return PlacementOverride(posture_error=(x / 100, y / 100, self.posture_error_deg))
+        x, y = self.posture_error
+        return PlacementOverride(posture_error=(x, y, self.posture_error_yaw))
 
 
 @dataclass(frozen=True)
@@ -55,10 +55,10 @@ class RobustnessConfig:
     objects: tuple[str, ...] = TEST_SET
     """Test objects, as ``generalization.objects``."""
     axes: tuple[str, ...] = ("x",)
-    """Error axes: ``x``, ``y`` (cm) and ``yaw`` (degrees)."""
-    offsets_cm: tuple[float, ...] = DEFAULT_OFFSETS["x"]
-    """Errors along x and y, centimetres (Beltran-Hernandez et al.: 0.5, 1.0, 1.5)."""
-    offsets_deg: tuple[float, ...] = DEFAULT_OFFSETS["yaw"]
+    """Error axes: ``x``, ``y`` and ``yaw``."""
+    offsets: tuple[float, ...] = tuple(d / 100 for d in DEFAULT_OFFSETS["x"])
+    """Errors along x and y, metres (Beltran-Hernandez et al.: 0.005, 0.01, 0.015)."""
+    offsets_yaw: tuple[float, ...] = DEFAULT_OFFSETS["yaw"]
     """Errors in yaw, degrees."""
     trials: int = 5
     """Rollouts per test (Beltran-Hernandez et al.: 5)."""
@@ -72,9 +72,9 @@ class RobustnessConfig:
         if bad:
             raise ValueError(f"robustness.axes: unknown axis {bad[0]!r}; expected {sorted(AXES)}")
 
-    def offsets(self, axis: str) -> list[float]:
-        """The offsets of ``axis`` in its unit."""
-        return list(self.offsets_deg if axis == "yaw" else self.offsets_cm)
+    def axis_offsets(self, axis: str) -> list[float]:
+        """The offsets of ``axis`` in the unit its table shows (``AXES``: cm or degrees)."""
+        return list(self.offsets_yaw if axis == "yaw" else (100 * d for d in self.offsets))
 
 
 @dataclass(frozen=True)

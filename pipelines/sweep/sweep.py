@@ -134,7 +134,7 @@ def run_sweep(config: SweepConfig, out: Path, backend: Backend) -> dict[str, Any
         chosen = [r for r in runs if rb.runs is None or runs[r][0] in rb.runs]
         eval_jobs += [Job(f"{r}{_suffix(a)} robustness {axis}", robustness_job, {
             "ref": refs[r], "objects": expand_objects(rb.objects), "axis": axis,
-            "offsets": rb.offsets(axis), "trials": rb.trials, "seed": runs[r][1].seed,
+            "offsets": rb.axis_offsets(axis), "trials": rb.trials, "seed": runs[r][1].seed,
             "ablate": a})
             for axis in rb.axes for a in (None, *rb.ablations) for r in chosen]
     results = _run_cached(eval_jobs, out / "eval", backend, threads, progress, summary)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -391,7 +392,12 @@ def load_run_config(name: str, overrides: list[str] | tuple[str, ...] = (),
     """
     path = config_path(name)
     data = read_yaml_mapping(path)
-    apply_overrides(data, list(overrides))
-    if seed is not None:
-        data["seed"] = seed
-    return run_config_from_dict(data, source=str(path)), path
+    source = str(path)
+    if overrides or seed is not None:
+        # the file alone first, so that a bad key is blamed on where it came from
+        run_config_from_dict(copy.deepcopy(data), source=source)
+        apply_overrides(data, list(overrides))
+        if seed is not None:
+            data["seed"] = seed
+        source = f"the command line's --set/--seed (over {path.name})"
+    return run_config_from_dict(data, source=source), path

@@ -55,3 +55,9 @@ def test_position_out_of_reach_is_refused_before_training(refused, tmp_path):
             tmp_path / "run", match="out of the arm's reach")
     refused("train", "quickstart", "--set", "positions=[[0.68, -0.86]]", "--out",
             tmp_path / "run", match="off the table")
+
+
+def test_a_bad_set_key_is_blamed_on_the_command_line_not_the_file(refused):
+    line = refused("train", "quickstart", "--set", "stage1.iterationz=3",
+                   match="unknown config key 'stage1.iterationz'")
+    assert "--set" in line and "in /" not in line.split("(over")[0]

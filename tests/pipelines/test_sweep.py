@@ -16,7 +16,7 @@ from pipelines.sweep import sweep as sweep_module
 def sweep_file(tmp_path_factory, tiny_overrides):
     data = {"runs": ["quickstart"], "seeds": [0, 1], "set": tiny_overrides,
             "generalization": {"objects": ["cylinder", "cube"], "trials": 1},
-            "robustness": {"axes": ["x", "yaw"], "offsets_cm": [1.0], "offsets_deg": [10],
+            "robustness": {"axes": ["x", "yaw"], "offsets": [0.01], "offsets_yaw": [10],
                            "trials": 1, "objects": ["cube"]}}
     path = tmp_path_factory.mktemp("sweep") / "tiny_sweep.yaml"
     path.write_text(yaml.safe_dump(data))
