@@ -56,6 +56,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                      help="processes at a time: trainings run side by side (default 2)")
     eff.add_argument("--out", type=Path,
                      help="output folder (default runs/efficiency, runs/algorithms)")
+    eff.add_argument("--tensorboard", type=Path, metavar="DIR",
+                     help="efficiency: the GPS runs' and the baselines' TensorBoard logs, "
+                          "side by side in DIR")
     alg = parser.add_argument_group("algorithms")
     alg.add_argument("--tasks", nargs="+", default=["cylinder", "sphere_cylinder_cube"],
                      metavar="CONFIG", help="run configs to train on (baselines: the first)")
@@ -106,7 +109,7 @@ def run(args: argparse.Namespace) -> int:
             args.config or "cylinder", args.seeds, args.algos, args.budget_multiplier or 10.0,
             args.out or Path("runs/efficiency"), make_backend("local", args.workers),
             args.gps_runs, args.window, tuple(args.set), args.preset or "default",
-            args.reward or "cost")
+            args.reward or "cost", args.tensorboard)
     if args.part == "algorithms":
         from gps.algorithms import algorithm_names
         from pipelines.baselines.algorithms import run_algorithms

@@ -19,6 +19,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="override a config value by dotted key, e.g. stage2.iterations=5")
     parser.add_argument("--resume", action="store_true",
                         help="continue the run in --out from its last checkpoint")
+    parser.add_argument("--tensorboard", type=Path, metavar="DIR",
+                        help="write every iteration's scalars to TensorBoard under "
+                             "DIR/<run directory's name> (config key: tensorboard)")
     parser.add_argument("--no-progress", action="store_true", help="hide the progress bars")
 
 
@@ -27,7 +30,10 @@ def run(args: argparse.Namespace) -> int:
     from pipelines.visuomotor.config import load_run_config
     from pipelines.visuomotor.train import train
 
-    config, path = load_run_config(args.config, args.set, args.seed)
+    overrides = list(args.set)
+    if args.tensorboard is not None:
+        overrides.append(f"tensorboard={args.tensorboard}")
+    config, path = load_run_config(args.config, overrides, args.seed)
     out = args.out or Path("runs") / f"{path.stem}-seed{config.seed}"
     start = time.perf_counter()
     policy = train(config, out, resume=args.resume, progress=not args.no_progress)

@@ -111,7 +111,8 @@ def baseline_job(algorithm: str, run_config: dict[str, Any], budget: int, seed: 
                  window: int = 5000, threads: int | None = 1,
                  hyperparameters: dict[str, Any] | None = None, preset: str = "default",
                  reward: str = "cost", checkpoint: str | None = None,
-                 checkpoint_every: int = 20_000) -> dict[str, Any]:
+                 checkpoint_every: int = 20_000, tensorboard: str | None = None
+                 ) -> dict[str, Any]:
     """Train one baseline for ``budget`` steps on the task of ``run_config`` (its first object).
 
     The ``preset``'s hyperparameters (:func:`preset_hyperparameters`), updated by
@@ -126,7 +127,9 @@ def baseline_job(algorithm: str, run_config: dict[str, Any], budget: int, seed: 
     exists. A resumed job reseeds its environments and samplers with ``seed`` plus the steps
     done, so resuming from one checkpoint always gives the same result (not the result an
     uninterrupted job would have given); the episodes under way at the checkpoint are lost,
-    and ``episodes`` counts the finished ones.
+    and ``episodes`` counts the finished ones. With ``tensorboard`` (a folder),
+    stable-baselines3 writes its TensorBoard log there as ``<ALGO>-seed<N>_1``, beside a GPS
+    run's (``gps train --tensorboard``).
 
     Returns:
         ``{"method", "seed", "curve": [(steps, success), ...], "distance": [(steps, m),
@@ -134,117 +137,50 @@ def baseline_job(algorithm: str, run_config: dict[str, Any], budget: int, seed: 
         the gripper's points from the posture's at the end of the window's episodes (before
         the closing), which says whether a baseline that never grasps learnt to reach.
     """
-    import time
-
-    import gymnasium as gym
-    from stable_baselines3 import PPO, SAC
-    from stable_baselines3.common.callbacks import BaseCallback
-    from stable_baselines3.common.monitor import Monitor
-    from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
-
-    from envs.gym_env import BaxterGraspEnv
-    from gps.utils.log import log_line
     from gps.utils.numerics import torch_threads
-    from pipelines.baselines.checkpoint import load_checkpoint, restore_checkpoint, save_checkpoint
+    from pipelines.baselines import sb3
     from pipelines.visuomotor.config import run_config_from_dict
 
     if algorithm not in ALGORITHMS:
         raise ValueError(f"unknown baseline {algorithm!r}; expected one of {ALGORITHMS}")
     config = run_config_from_dict(run_config)
-    eef, c = config.cost.eef, config.cost
-    weights = (eef.w_l2, eef.w_log, eef.alpha, c.action.w_u, c.grasp.w_g)
-
-    def make() -> gym.Env:
-        env = BaxterGraspEnv(config.objects[0], config.positions[0], world=config.world,
-                             placement=config.placement, cost_weights=weights,
-                             observation="state", render_mode=None, reward=reward)
-        scaled = gym.wrappers.RescaleAction(env, np.float32(-1.0), np.float32(1.0))
-        return Monitor(scaled, info_keywords=("success",))
-
-    class Successes(BaseCallback):
-        """Success of the training episodes, averaged in windows of ``window`` steps."""
-
-        def __init__(self) -> None:
-            super().__init__()
-            self.window: list[bool] = []
-            self.distances: list[float] = []
-            self.curve: list[tuple[int, float]] = []
-            self.distance: list[tuple[int, float]] = []
-            self.episodes = 0
-            self.next_point = window
-            self.saved_at = 0
-            self.elapsed = 0.0
-
-        def progress(self) -> dict[str, Any]:
-            return {"window": self.window, "distances": self.distances, "curve": self.curve,
-                    "distance": self.distance, "episodes": self.episodes,
-                    "next_point": self.next_point,
-                    "elapsed": self.elapsed + time.perf_counter() - start}
-
-        def resume(self, progress: dict[str, Any], steps: int) -> None:
-            self.window, self.distances = list(progress["window"]), list(progress["distances"])
-            self.curve = [tuple(p) for p in progress["curve"]]
-            self.distance = [tuple(p) for p in progress["distance"]]
-            self.episodes, self.next_point = progress["episodes"], progress["next_point"]
-            self.elapsed, self.saved_at = progress["elapsed"], steps
-
-        def save(self) -> None:
-            if checkpoint is not None:
-                save_checkpoint(checkpoint, self.model, self.progress())
-                self.saved_at = self.num_timesteps
-
-        def _on_rollout_start(self) -> None:
-            if self.num_timesteps >= self.saved_at + checkpoint_every:
-                self.save()
-
-        def _on_step(self) -> bool:
-            for info in self.locals["infos"]:
-                if "episode" in info:
-                    self.window.append(bool(info["success"]))
-                    # eef_distance is the norm over the three points' offsets
-                    self.distances.append(float(info["eef_distance"] / np.sqrt(3.0)))
-                    self.episodes += 1
-            if self.num_timesteps >= self.next_point and self.window:
-                self.curve.append((self.num_timesteps, float(np.mean(self.window))))
-                self.distance.append((self.num_timesteps, float(np.mean(self.distances))))
-                log_line(f"{algorithm} seed {seed}: {self.num_timesteps}/{budget} steps, "
-                         f"success {self.curve[-1][1]:.0%} of {len(self.window)} episodes, "
-                         f"gripper {100 * self.distance[-1][1]:.0f} cm from the posture")
-                self.window, self.distances = [], []
-                self.next_point += window
-            return True
-
-    start = time.perf_counter()
     preset_kwargs, n_envs = preset_hyperparameters(algorithm, preset)
-    venv = DummyVecEnv([make] * n_envs)
-    venv.seed(seed)
-    callback = Successes()
-    kwargs = {"seed": seed, "verbose": 0, "device": "cpu", **preset_kwargs,
-              **(hyperparameters or {})}
+    callback = sb3.SuccessWindow(f"{algorithm} seed {seed}", budget, window, checkpoint,
+                                 checkpoint_every)
+    kwargs = {"seed": seed, "verbose": 0, "device": "cpu", "tensorboard_log": tensorboard,
+              **preset_kwargs, **(hyperparameters or {})}
     with torch_threads(threads):
-        model: PPO | SAC
-        if algorithm == "ppo":
-            model = PPO("MlpPolicy", VecNormalize(venv, gamma=0.99), **kwargs)
-        else:
-            model = SAC("MlpPolicy", venv, **kwargs)
-        done = 0
-        if checkpoint is not None and Path(checkpoint).exists():
-            state = load_checkpoint(checkpoint)
-            restore_checkpoint(model, state)
-            done = state["num_timesteps"]
-            callback.resume(state["extra"], done)
-            log_line(f"{algorithm} seed {seed}: resumed at {done}/{budget} steps "
-                     f"from {checkpoint}")
-            model.set_random_seed(seed + done)
+        model = sb3.make_model(algorithm, sb3.env_factory(config, reward), n_envs, seed, kwargs)
+        done = _resume(model, callback, checkpoint, f"{algorithm} seed {seed}", budget, seed)
         if done < budget:
             model.learn(total_timesteps=budget - done, callback=callback,
-                        reset_num_timesteps=done == 0)
+                        reset_num_timesteps=done == 0,
+                        tb_log_name=f"{algorithm.upper()}-seed{seed}")
             callback.save()
-    venv.close()
+    env = model.get_env()
+    if env is not None:
+        env.close()
     return {"method": algorithm.upper(), "seed": seed, "preset": preset, "reward": reward,
             "curve": callback.curve, "distance": callback.distance,
             "episodes": callback.episodes, "env_steps": int(model.num_timesteps),
             "wall_s": round(callback.progress()["elapsed"], 1)}
+
+
+def _resume(model: Any, callback: Any, checkpoint: str | None, label: str, budget: int,
+            seed: int) -> int:
+    """Load ``checkpoint`` into the model and the callback if it exists; the steps done."""
+    from gps.utils.log import log_line
+    from pipelines.baselines.checkpoint import load_checkpoint, restore_checkpoint
+
+    if checkpoint is None or not Path(checkpoint).exists():
+        return 0
+    state = load_checkpoint(checkpoint)
+    restore_checkpoint(model, state)
+    done = int(state["num_timesteps"])
+    callback.resume(state["extra"], done)
+    log_line(f"{label}: resumed at {done}/{budget} steps from {checkpoint}")
+    model.set_random_seed(seed + done)
+    return done
 
 
 def write_efficiency(results: list[dict[str, Any]], out: Path,
@@ -321,11 +257,12 @@ def run_efficiency(config_name: str, seeds: list[int], algorithms: list[str],
                    multiplier: float, out: Path, backend: Any,
                    gps_runs: list[Path] | None = None, window: int = 5000,
                    overrides: tuple[str, ...] = (), preset: str = "default",
-                   reward: str = "cost") -> dict[str, Any]:
+                   reward: str = "cost", tensorboard: Path | None = None) -> dict[str, Any]:
     """Train (or read) GPS runs, then the baselines with ``multiplier`` × GPS's steps.
 
     Everything is resumable: GPS runs resume their checkpoints, and each finished baseline
-    is kept in ``out/baselines/`` and not trained again.
+    is kept in ``out/baselines/`` and not trained again. With ``tensorboard`` (a folder) the
+    GPS runs and the baselines write their TensorBoard logs side by side in it.
     """
     from gps.utils.config import to_dict
     from pipelines.sweep.backends import Job
@@ -333,7 +270,8 @@ def run_efficiency(config_name: str, seeds: list[int], algorithms: list[str],
     from pipelines.visuomotor.config import load_run_config
 
     out.mkdir(parents=True, exist_ok=True)
-    configs = {s: load_run_config(config_name, list(overrides), s)[0] for s in seeds}
+    board = [f"tensorboard={tensorboard}"] if tensorboard is not None else []
+    configs = {s: load_run_config(config_name, [*overrides, *board], s)[0] for s in seeds}
     if gps_runs is None:
         gps_runs = [out / "gps" / f"{Path(config_name).stem}-seed{s}" for s in seeds]
         backend.run([Job(f"gps seed {s}", train_job, {"config": to_dict(configs[s]),
@@ -351,7 +289,8 @@ def run_efficiency(config_name: str, seeds: list[int], algorithms: list[str],
     run_baselines(backend, done_dir, {
         baseline_name(algorithm, s, budget, preset, reward)[:-len(".json")]: {
             "algorithm": algorithm, "run_config": to_dict(configs[s]), "budget": budget,
-            "seed": s, "window": window, "preset": preset, "reward": reward}
+            "seed": s, "window": window, "preset": preset, "reward": reward,
+            "tensorboard": None if tensorboard is None else str(tensorboard)}
         for algorithm in algorithms for s in seeds})
     for algorithm in algorithms:
         for s in seeds:

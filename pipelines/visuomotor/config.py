@@ -243,6 +243,9 @@ class RunConfig:
     torch_threads: int = 0
     """Threads of torch's CPU kernels (0: torch's default, the core count). One thread per
     process is faster when other jobs share the cores (a 2-thread CNN step slowed ~5× there)."""
+    tensorboard: str | None = None
+    """Directory of TensorBoard logs (``pipelines.visuomotor.tensorboard``): the run writes its
+    iterations' scalars under ``DIR/<run directory's name>``; None: no TensorBoard log."""
     world: WorldConfig = field(default_factory=WorldConfig)
     """The simulated world."""
     cost: CostConfig = field(default_factory=CostConfig)

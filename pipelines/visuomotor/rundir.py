@@ -18,10 +18,11 @@ from gps.utils.io import atomic_write_text
 
 __all__ = ["EXECUTION_KEYS", "RunDirError", "config_differences", "prepare_run_dir"]
 
-EXECUTION_KEYS = ("sampling_workers", "sampling_pool", "torch_threads")
+EXECUTION_KEYS = ("sampling_workers", "sampling_pool", "torch_threads", "tensorboard")
 """Config keys a resumed run may change: the samples do not depend on the worker count or
 pool (each rollout has its own seed); torch's thread count changes only the summation order
-of its kernels, so later iterations may differ in their last bits."""
+of its kernels, so later iterations may differ in their last bits; where the TensorBoard log
+goes changes nothing the run computes."""
 
 
 class RunDirError(ConfigError):

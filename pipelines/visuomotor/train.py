@@ -54,6 +54,7 @@ from pipelines.visuomotor.evaluate import evaluate_policy
 from pipelines.visuomotor.plots import plot_learning_curve
 from pipelines.visuomotor.policy import FlatCNN, save_policy
 from pipelines.visuomotor.rundir import prepare_run_dir
+from pipelines.visuomotor.tensorboard import TensorBoardLog
 
 __all__ = ["TrainingSetup", "build_cost", "make_agents", "make_policy_opt", "make_stage_algorithm",
            "pretrained_regressor", "setup_training", "train", "trains_policy"]
@@ -235,6 +236,7 @@ def _train(config: RunConfig, out: Path, resume: bool, progress: bool) -> Path |
     except BaseException:
         world.close()
         raise
+    run: _Run | None = None
     try:
         run = _Run(config, out, setup, _condition_names(config), progress)
         if state is not None:
@@ -257,6 +259,8 @@ def _train(config: RunConfig, out: Path, resume: bool, progress: bool) -> Path |
             if isinstance(agent, ParallelGraspAgent):
                 agent.close()
         world.close()
+        if run is not None and run.board is not None:
+            run.board.close()
     phases["total_s"] = time.perf_counter() - started
     atomic_write_text(out / "timings.json", json.dumps({k: round(v, 2)
                                                         for k, v in phases.items()}, indent=2))
@@ -296,6 +300,8 @@ class _Run:
         self.records: list[dict[str, Any]] = []
         self.start = {"stage": 0, "iteration": 0}
         self.state: dict[str, Any] | None = None
+        self.board = (TensorBoardLog(Path(config.tensorboard) / out.resolve().name)
+                      if config.tensorboard else None)
 
     def resume(self, state: dict[str, Any]) -> None:
         """Continue from a checkpoint: its records now, its algorithm state at its stage."""
@@ -374,6 +380,8 @@ class _Run:
                                           "records": self.records,
                                           "algorithm": algorithm.state_dict()})
         _write_metrics(self.out, self.records)
+        if self.board is not None:
+            self.board.write(len(self.records) - 1, record, self.names)
         log_line(iteration_line(record, stage.iterations, self.names))
 
     def evaluate(self, agent: GraspAgent,

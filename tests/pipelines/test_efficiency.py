@@ -39,7 +39,7 @@ def test_steps_to_and_the_ratio_to_gps(tmp_path):
 
 @pytest.mark.integration
 @pytest.mark.parametrize("algorithm", ["ppo", "sac"])
-def test_a_baseline_trains_on_the_runs_task(algorithm, tiny_overrides):
+def test_a_baseline_trains_on_the_runs_task(algorithm, tiny_overrides, tmp_path):
     pytest.importorskip("stable_baselines3")
     config = load_run_config("quickstart", tiny_overrides)[0]
     # PPO: two whole rollouts of 256 steps; SAC: 140 gradient steps after its 100 random ones
@@ -55,8 +55,13 @@ def test_a_baseline_trains_on_the_runs_task(algorithm, tiny_overrides):
     assert [s for s, _ in result["distance"]] == steps
     assert all(0.0 < d < 1.2 for _, d in result["distance"])
     again = baseline_job(algorithm, to_dict(config), budget=budget, seed=0, window=48,
-                         hyperparameters=kwargs)
-    assert again["curve"] == result["curve"]  # same seed, same result
+                         hyperparameters=kwargs, tensorboard=str(tmp_path))
+    assert again["curve"] == result["curve"]  # same seed, same result, logged or not
+    pytest.importorskip("tensorboard")
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    events = EventAccumulator(str(tmp_path / f"{algorithm.upper()}-seed0_1")).Reload()
+    assert "success/window" in events.Tags()["scalars"]  # beside SB3's own scalars
 
 
 @pytest.mark.integration

@@ -140,3 +140,22 @@ def test_policy_success_is_logged_per_stage_two_iteration(tmp_path, tiny_config,
                for r in stage2)
     log = capsys.readouterr().out
     assert log.count("stage2 iteration") == 2 and "| policy cylinder" in log
+
+
+def test_tensorboard_holds_every_iterations_scalars(tmp_path, tiny_config):
+    """The event files read back give the metrics.jsonl values, one global step per iteration."""
+    pytest.importorskip("tensorboard")
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    out = tmp_path / "run"
+    train(tiny_config(f"tensorboard={tmp_path / 'tb'}"), out, progress=False)
+    records = [json.loads(line) for line in (out / "metrics.jsonl").read_text().splitlines()]
+    events = EventAccumulator(str(tmp_path / "tb" / "run")).Reload()
+    cost = events.Scalars("stage2/cost/cylinder")
+    assert [e.step for e in cost] == [2, 3]
+    np.testing.assert_allclose([e.value for e in cost],
+                               [r["cost"][0] for r in records[2:]], rtol=1e-6)
+    success = events.Scalars("stage1/success/mean")
+    assert [e.step for e in success] == [0, 1]
+    assert [e.value for e in success] == [r["success"][0] for r in records[:2]]
+    assert "stage2/time/policy_training" in events.Tags()["scalars"]
