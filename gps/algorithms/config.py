@@ -22,14 +22,13 @@ class NoSettings:
 class PolicySettings:
     """Settings of every algorithm with a global policy: how its linearisation is made."""
 
-    linearization: Literal["jacobian", "regression"] = "jacobian"
+    linearization: Literal["jacobian", "regression"] = "regression"
     """How the global policy is linearised along its samples
-    (:mod:`gps.policy_opt.linearization`): ``jacobian``, the first-order expansion of its mean
-    in the state it observes, with the spread the state does not explain (inputs outside the
-    state, such as the image and a planner's error) as covariance; or ``regression``, the
-    per-step Gaussian fit with a GMM prior of the GPS code base. The regression needs more
-    samples than the state has dimensions before it stops fitting what the state cannot
-    explain; the Jacobian needs an agent whose observation carries its state
+    (:mod:`gps.policy_opt.linearization`): ``regression``, the per-step Gaussian fit with a
+    GMM prior of the GPS code base (Levine & Abbeel 2014); or ``jacobian``, the first-order
+    expansion of its mean in the state it observes, with the spread the state does not
+    explain (inputs outside the state, such as the image and a planner's error) as
+    covariance, which needs an agent whose observation carries its state
     (``Agent.state_columns``)."""
     policy_prior: GMMPriorConfig | None = dataclasses.field(
         default_factory=lambda: GMMPriorConfig(min_samples_per_cluster=20))

@@ -94,6 +94,11 @@ def test_mdgps_on_policy_reaches_every_target(seed):
     assert np.all(distances < REACH), distances
 
 
+def test_mdgps_with_the_jacobian_linearisation_reaches_every_target():
+    distances = _mdgps_final_distances(1, linearization="jacobian")
+    assert np.all(distances < REACH), distances
+
+
 def test_same_seed_same_result():
     agent, cost, init = _task(conditions=2)
     runs = []
