@@ -76,8 +76,6 @@ class TorchPolicyOptConfig:
     """Samples (time steps) per Adam step."""
     learning_rate: float = 1e-3
     """Adam learning rate."""
-    weight_decay: float = 0.0
-    """Adam weight decay."""
     excluded_obs_indices: tuple[int, ...] = ()
     """Observation entries left unnormalised (e.g. image pixels)."""
     min_std: float = 1e-3
@@ -109,9 +107,8 @@ class TorchPolicyOptConfig:
         if self.iterations < 1 or self.batch_size < 1:
             raise ValueError(f"TorchPolicyOptConfig.iterations and batch_size must be >= 1, "
                              f"got {self.iterations}, {self.batch_size}")
-        if self.learning_rate <= 0 or self.min_std <= 0 or self.weight_decay < 0:
-            raise ValueError("TorchPolicyOptConfig.learning_rate and min_std must be > 0, "
-                             "weight_decay >= 0")
+        if self.learning_rate <= 0 or self.min_std <= 0:
+            raise ValueError("TorchPolicyOptConfig.learning_rate and min_std must be > 0")
         if any(i < 0 for i in self.excluded_obs_indices):
             raise ValueError("TorchPolicyOptConfig.excluded_obs_indices must be >= 0")
         resolve_device(self.device)
@@ -210,8 +207,7 @@ class TorchPolicyOpt:
         torch.manual_seed(config.seed)
         self._policy = TorchPolicy(network_factory(dO, dU), dO, dU)
         self._optimizer = torch.optim.Adam(self._policy.network.parameters(),
-                                           lr=config.learning_rate,
-                                           weight_decay=config.weight_decay)
+                                           lr=config.learning_rate)
         self._generator = torch.Generator().manual_seed(config.seed)
         self._normalised = False
         self.last_loss = float("nan")

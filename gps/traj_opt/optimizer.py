@@ -29,8 +29,6 @@ class TrajOptConfig:
     """Stop when |KL − ε| < kl_tolerance·ε."""
     max_iterations: int = 50
     """Most backward passes in one search."""
-    max_ent: float = 0.0
-    """Entropy weight added to η in the cost's denominator, (C + η·PKL)/(η + max_ent)."""
     initial_delta: float = 1e-4
     """First increment of η when Quu is not positive definite (doubled on each retry)."""
 
@@ -44,8 +42,8 @@ class TrajOptConfig:
         if self.max_iterations < 1:
             raise ValueError(f"TrajOptConfig.max_iterations must be >= 1, "
                              f"got {self.max_iterations}")
-        if self.max_ent < 0 or self.initial_delta <= 0:
-            raise ValueError("TrajOptConfig.max_ent must be >= 0 and initial_delta > 0")
+        if self.initial_delta <= 0:
+            raise ValueError("TrajOptConfig.initial_delta must be > 0")
 
 
 class TrajOptResult(NamedTuple):
@@ -85,9 +83,9 @@ def optimize_trajectory(dynamics: LinearGaussianDynamics, cost: QuadraticCost,
         eps: KL bound, summed over steps.
         eta: Warm start for η.
         config: Search settings.
-        entropy_weight: Per-step weights (T,) added to ``η + max_ent`` in the denominator:
-            the weights of further KL terms that ``cost`` holds the cross-entropy part of
-            (BADMM's ``ν_t·KL(p ‖ π̄)``), whose entropy part the backward pass must count.
+        entropy_weight: Per-step weights (T,) added to ``η`` in the denominator: the weights
+            of further KL terms that ``cost`` holds the cross-entropy part of (BADMM's
+            ``ν_t·KL(p ‖ π̄)``), whose entropy part the backward pass must count.
 
     Returns:
         The result of the last backward pass of the search.
@@ -104,7 +102,7 @@ def optimize_trajectory(dynamics: LinearGaussianDynamics, cost: QuadraticCost,
     kl_cost = policy_kl_cost(reference)
     eta_min, eta_max = config.min_eta, config.max_eta
     eta = float(np.clip(eta, eta_min, eta_max))
-    max_ent = config.max_ent if entropy_weight is None else config.max_ent + entropy_weight
+    max_ent = 0.0 if entropy_weight is None else entropy_weight
     for _ in range(config.max_iterations):
         controller, eta = backward_pass(dynamics, cost, eta, kl_cost, max_ent,
                                         config.initial_delta, config.max_eta)

@@ -242,3 +242,4 @@ def test_frozen_encoder_is_encoded_once_and_trains_the_same_head():
     assert heads[True].encoded_rows == 30 and heads[False].encoded_rows == 0
     for a, b in zip(heads[True].dec.parameters(), heads[False].dec.parameters(), strict=True):
         torch.testing.assert_close(a, b, rtol=1e-5, atol=1e-6)
+

@@ -159,3 +159,36 @@ def test_tensorboard_holds_every_iterations_scalars(tmp_path, tiny_config):
     assert [e.step for e in success] == [0, 1]
     assert [e.value for e in success] == [r["success"][0] for r in records[:2]]
     assert "stage2/time/policy_training" in events.Tags()["scalars"]
+
+
+@pytest.mark.parametrize("train_vision", [False, True])
+def test_train_vision_decides_whether_the_s_step_moves_the_pretrained_conv_layers(
+        tiny_config, monkeypatch, train_vision):
+    """Beltran-Hernandez et al. fine-tune the pretrained conv layers; off, they stay as
+    pretrained while the fully connected layers train."""
+    from envs.agent import GraspAgent
+    from envs.world import GraspWorld
+    from models.distance_regressor import DistanceRegressor
+    from pipelines.visuomotor import train as train_module
+
+    config = tiny_config("policy.pretrained_conv=true", "policy.network.object_points=false",
+                         f"policy.train_vision={str(train_vision).lower()}")
+    torch.manual_seed(0)
+    regressor = DistanceRegressor()  # a real (untrained) regressor, no data set
+    monkeypatch.setattr(train_module, "pretrained_regressor", lambda *a, **k: regressor)
+    world = GraspWorld(config.world, config.conditions())
+    try:
+        agent = GraspAgent(world, images=True, observe_posture=True)
+        opt = train_module.make_policy_opt(config, agent)
+        cnn = opt.policy.network.cnn
+        conv = [p.detach().clone() for p in cnn.trunk.parameters()]
+        head = [p.detach().clone() for p in cnn.head.parameters()]
+        rng = np.random.default_rng(0)
+        obs = rng.uniform(0, 1, (2, 3, agent.dO)).astype(np.float32)
+        prec = np.broadcast_to(np.eye(7), (2, 3, 7, 7)).copy()
+        opt.update(obs, rng.standard_normal((2, 3, 7)), prec, np.ones((2, 3)))
+    finally:
+        world.close()
+    moved = [not torch.equal(a, b) for a, b in zip(conv, cnn.trunk.parameters(), strict=True)]
+    assert any(moved) == train_vision
+    assert all(not torch.equal(a, b) for a, b in zip(head, cnn.head.parameters(), strict=True))
