@@ -15,7 +15,7 @@ import numpy as np
 from envs.grasp_posture import top_grasp_pose
 from envs.world import GraspWorld
 
-__all__ = ["ScriptedGrasp", "scripted_grasp_success"]
+__all__ = ["ScriptedGrasp", "ScriptedPolicy", "scripted_grasp_success"]
 
 
 class ScriptedGrasp:
@@ -28,15 +28,18 @@ class ScriptedGrasp:
         natural_frequency: Closed-loop natural frequency of the PD law, rad/s.
         target_offset: (dx, dy, dz) added to the grasp pose, metres (a wrong one tests that
             a grasp which misses the object fails).
+        true_posture: Plan from the object's true pose, ignoring the condition's
+            ``posture_error`` (the ceiling of an object: can the gripper grasp it at all?).
     """
 
     def __init__(self, world: GraspWorld, pregrasp_height: float = 0.08,
                  approach_fraction: float = 0.5, natural_frequency: float = 8.0,
-                 target_offset: tuple[float, float, float] = (0.0, 0.0, 0.0)):
+                 target_offset: tuple[float, float, float] = (0.0, 0.0, 0.0),
+                 true_posture: bool = False):
         self.world = world
         cond = world.conditions[world.condition]
         cc = cond.config
-        dx, dy, dyaw = cc.posture_error
+        dx, dy, dyaw = (0.0, 0.0, 0.0) if true_posture else cc.posture_error
         pose = top_grasp_pose(np.array([cc.position[0] + dx, cc.position[1] + dy]),
                               cc.yaw + dyaw, 2.0 * float(cond.obj.half_extents[2]),
                               cond.obj.primitive, world.config.table_top)
@@ -73,6 +76,25 @@ class ScriptedGrasp:
         acc = self.kp * (q_ref - q) + self.kd * (qd_ref - qd)
         tau = robot.arm_mass_matrix() @ acc
         return np.clip(tau, -robot.effort, robot.effort)
+
+
+class ScriptedPolicy:
+    """The scripted grasp as a :class:`gps.agent.Policy`, planned at the episode's first step.
+
+    Rolled out by an agent (``GraspAgent.evaluate``), it sees each trial's placement; with
+    ``true_posture`` it plans from the object's true pose (the object's ceiling).
+    """
+
+    def __init__(self, world: GraspWorld, true_posture: bool = True):
+        self.world, self.true_posture = world, true_posture
+        self._controller: ScriptedGrasp | None = None
+
+    def act(self, x: np.ndarray, obs: np.ndarray, t: int, noise: np.ndarray) -> np.ndarray:
+        """The scripted torque at step ``t``; ``obs`` and ``noise`` are unused."""
+        if t == 0:
+            self._controller = ScriptedGrasp(self.world, true_posture=self.true_posture)
+        assert self._controller is not None, "an episode starts at t = 0"
+        return self._controller(t, x)
 
 
 def scripted_grasp_success(world: GraspWorld, condition: int, **kwargs: object) -> bool:

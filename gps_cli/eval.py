@@ -10,9 +10,14 @@ import json
 import time
 from pathlib import Path
 
+import numpy as np
+
 from gps_cli.objects import object_list
 
 __all__ = ["add_arguments", "run"]
+
+_PRINTED_ROWS = 12
+"""Objects up to which the terminal shows the whole table (a larger set: its summary)."""
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -60,6 +65,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                    metavar=("X", "Y", "YAW"),
                    help="half-widths of a uniform random posture error per trial, cm, cm and "
                         "degrees (default 0 0 0: exact)")
+    g.add_argument("--ceiling", action="store_true",
+                   help="also run the scripted grasp from the true posture on every trial's "
+                        "placement: each object's ceiling, and the set's figures over the "
+                        "objects it grasps (object_set.csv and .png)")
     r = sub.add_parser("robustness", parents=[common],
                        help="success under grasp-posture errors (Beltran-Hernandez et al., "
                             "Table II)")
@@ -83,6 +92,7 @@ def run(args: argparse.Namespace) -> int:
         write_generalization,
         write_robustness,
     )
+    from pipelines.evaluation.object_set import write_object_set
     from pipelines.sweep.backends import Job, make_backend
 
     if args.trials < 1:
@@ -103,10 +113,21 @@ def run(args: argparse.Namespace) -> int:
               "seed": args.seed, "threads": threads, "ablate": args.ablate,
               "progress": (not args.no_progress and args.workers == 1
                            and args.backend == "local")}
+    lines: list[str] = []
     if args.experiment == "generalization":
-        jobs = [Job(ref.label, generalization_job, {"ref": ref, **common}) for ref in refs]
-        results = backend.run(jobs, desc="generalization")
+        # each policy's objects in one chunk per worker: a set of a hundred runs side by side
+        chunks = [c for c in np.array_split(np.array(objects, dtype=object), args.workers)
+                  if len(c)]
+        jobs = [Job(f"{ref.label} {i + 1}/{len(chunks)}", generalization_job,
+                    {"ref": ref, **common, "objects": list(chunk), "ceiling": args.ceiling})
+                for ref in refs for i, chunk in enumerate(chunks)]
+        parts = backend.run(jobs, desc="generalization")
+        results = [{**parts[k * len(chunks)], "conditions": [
+            c for part in parts[k * len(chunks):(k + 1) * len(chunks)]
+            for c in part["conditions"]]} for k in range(len(refs))]
         tables = [write_generalization(results, args.out)]
+        if args.ceiling or len(objects) > _PRINTED_ROWS:
+            lines = write_object_set(results, args.out)
     else:
         jobs = [Job(f"{ref.label} {axis}", robustness_job,
                     {"ref": ref, "axis": axis,
@@ -115,7 +136,10 @@ def run(args: argparse.Namespace) -> int:
         results = backend.run(jobs, desc="robustness")
         tables = list(write_robustness(results, args.out).values())
     for table in tables:
-        print("\n" + table.markdown())
+        if len(table.rows) <= _PRINTED_ROWS + 1:  # the objects and the mean row
+            print("\n" + table.markdown())
+    for line in lines:
+        print(line)
     print(f"tables and plots in {args.out}; wall time {time.perf_counter() - start:.0f} s")
     if args.json:
         print(json.dumps(summary(results)))

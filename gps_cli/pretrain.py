@@ -91,4 +91,8 @@ def run(args: argparse.Namespace) -> int:
             mm = 1000 * err
             print(f"  {object_label(name):<18} mean {mm.mean():5.1f}  median "
                   f"{np.median(mm):5.1f}  max {mm.max():5.1f}")
+        means = np.array([1000 * err.mean() for err in errors.values()])
+        print(f"over the {len(means)} objects: median of the per-object means "
+              f"{np.median(means):.1f} mm, worst {means.max():.1f} mm "
+              f"({object_label(list(errors)[int(means.argmax())])})")
     return 0

@@ -19,16 +19,17 @@ __all__ = ["generalization_job", "generalization_table", "write_generalization"]
 def generalization_job(ref: PolicyRef, objects: list[str], trials: int = 20,
                        placement: PlacementOverride | None = None, seed: int = 0,
                        progress: bool = False, threads: int | None = None,
-                       ablate: str | None = None) -> dict[str, Any]:
+                       ablate: str | None = None, ceiling: bool = False) -> dict[str, Any]:
     """Evaluate one policy on every object, placed where the policy was trained to grasp.
 
-    Objects are names of ``envs.objects.OBJECT_NAMES`` or mesh/URDF paths.
+    Objects are names of ``envs.objects.OBJECTS`` or mesh/URDF paths; with ``ceiling``
+    each object's scripted grasp from the true posture runs the same placements too.
     """
     def build(position: tuple[float, float]) -> list[ConditionConfig]:
         return [ConditionConfig(o, position=position) for o in objects]
 
     return evaluate_conditions(ref, build, trials, placement or PlacementOverride(), seed,
-                               progress, threads, ablate)
+                               progress, threads, ablate, ceiling)
 
 
 def generalization_table(results: list[dict[str, Any]]) -> Table:

@@ -9,6 +9,7 @@ from typing import Any
 
 from envs.agent import GraspAgent
 from envs.config import ConditionConfig, PlacementConfig
+from envs.scripted import ScriptedPolicy
 from envs.world import GraspWorld
 from pipelines.visuomotor.evaluate import evaluate_policy
 from pipelines.visuomotor.policy import load_policy
@@ -54,17 +55,22 @@ def evaluate_conditions(ref: PolicyRef,
                         build: Callable[[tuple[float, float]], list[ConditionConfig]],
                         trials: int, placement: PlacementOverride, seed: int,
                         progress: bool = False, threads: int | None = None,
-                        ablate: str | None = None) -> dict[str, Any]:
+                        ablate: str | None = None, ceiling: bool = False) -> dict[str, Any]:
     """Roll ``ref``'s policy out noise-free ``trials`` times on each condition.
 
     ``build(position)`` makes the test conditions from the policy's (first) training
     placement. The world is the policy's own training world (camera, timing, object
     properties), so a test differs from training only in what the conditions change.
     ``threads`` caps torch's and BLAS's threads (one per job when jobs share the cores).
+    With ``ceiling``, the scripted grasp (:class:`envs.scripted.ScriptedPolicy`) also runs
+    every trial's placement from the true posture: whether the gripper can grasp the object
+    there at all.
 
     Returns:
         :func:`~pipelines.visuomotor.evaluate.evaluate_policy`'s dict, every condition's
-        ``posture_error`` and the policy's label, source and ablation added.
+        ``posture_error`` (and with ``ceiling`` its ``ceiling``, the scripted grasp's success
+        rate, and each trial's ``scripted`` outcome) and the policy's label, source and
+        ablation added.
     """
     from threadpoolctl import threadpool_limits
 
@@ -77,8 +83,18 @@ def evaluate_conditions(ref: PolicyRef,
         agent = GraspAgent(world, images=True, observe_posture=config.policy.observe_posture,
                            ablate=ablate)
         try:
-            results = evaluate_policy(policy, agent, trials, placement.resolve(config.placement),
-                                      seed, progress)
+            resolved = placement.resolve(config.placement)
+            results = evaluate_policy(policy, agent, trials, resolved, seed, progress)
+            if ceiling:
+                scripted = evaluate_policy(
+                    ScriptedPolicy(world), GraspAgent(world, images=False), trials, resolved,
+                    seed, progress)  # the same seed: the same placements
+                for result, limit in zip(results["conditions"], scripted["conditions"],
+                                         strict=True):
+                    result["ceiling"] = limit["success_rate"]
+                    for trial, reference in zip(result["trials"], limit["trials"], strict=True):
+                        assert trial["offset"] == reference["offset"]
+                        trial["scripted"] = reference["success"]
         finally:
             world.close()
     for result, condition in zip(results["conditions"], conditions, strict=True):

@@ -8,7 +8,7 @@ import pytest
 
 from envs.agent import GraspAgent
 from envs.config import ConditionConfig, PlacementConfig, WorldConfig
-from envs.scripted import ScriptedGrasp
+from envs.scripted import ScriptedPolicy
 from envs.world import GraspWorld
 from gps_cli.main import main
 from pipelines.evaluation import (
@@ -24,16 +24,9 @@ from pipelines.sweep.backends import Job, JobError, LocalBackend, RayBackend, ma
 from pipelines.visuomotor.evaluate import evaluate_policy
 
 
-class ScriptedPolicy:
-    """The scripted IK grasp as a policy: it trusts the grasp posture it is given."""
-
-    def __init__(self, world):
-        self.world, self.controller = world, None
-
-    def act(self, x, obs, t, noise):
-        if t == 0:
-            self.controller = ScriptedGrasp(self.world)
-        return self.controller(t, x)
+def scripted(world):
+    """The scripted IK grasp as a policy that trusts the grasp posture it is given."""
+    return ScriptedPolicy(world, true_posture=False)
 
 
 def test_posture_error_moves_the_posture_not_the_object():
@@ -43,7 +36,7 @@ def test_posture_error_moves_the_posture_not_the_object():
     world = GraspWorld(WorldConfig(), [ConditionConfig("cube", posture_error=e) for e in errors])
     try:
         jitter = PlacementConfig(region=(0.0, 0.0), jitter=0.002).without_error()
-        results = evaluate_policy(ScriptedPolicy(world), GraspAgent(world, images=False),
+        results = evaluate_policy(scripted(world), GraspAgent(world, images=False),
                                   trials=2, placement=jitter, seed=3, progress=False)
         object_xy = [world.conditions[m].config.position for m in range(3)]
         targets = [world.conditions[m].planned for m in range(3)]
@@ -133,3 +126,48 @@ def test_eval_names_a_directory_without_a_policy(tmp_path, capsys):
     assert main(["eval", "generalization", str(tmp_path)]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "policy.pt not found" in err[0] and "finished training run" in err[0]
+
+
+def test_the_ceiling_is_the_scripted_grasp_from_the_true_posture():
+    """A cube the gripper takes has ceiling 1 even where the planner's posture is 2 cm off; one
+    too large for the gripper has ceiling 0 and is reported as ungraspable."""
+    from pipelines.evaluation.object_set import set_summary
+
+    world = GraspWorld(WorldConfig(), [ConditionConfig("cube"),
+                                       ConditionConfig("cube", size=0.09)])
+    try:
+        placement = PlacementConfig(posture_error=(0.02, 0.02), posture_error_yaw=0.0)
+        limits = evaluate_policy(ScriptedPolicy(world), GraspAgent(world, images=False), 2,
+                                 placement, seed=0, progress=False)
+    finally:
+        world.close()
+    assert [c["success_rate"] for c in limits["conditions"]] == [1.0, 0.0]
+    result = {"policy": "p", "conditions": [
+        {"object": "cube", "success_rate": 0.5, "ceiling": 1.0},
+        {"object": "big_cube", "success_rate": 0.0, "ceiling": 0.0}]}
+    summary = set_summary(result)
+    assert summary["graspable"] == 1 and summary["ungraspable"] == ["big_cube"]
+    assert summary["graspable_mean"] == 0.5 and summary["graspable_below_half"] == 0.0
+
+
+def test_an_object_folder_is_evaluated_with_its_ceilings(tiny_run, tmp_path, capsys):
+    import shutil
+
+    import pybullet_data
+
+    folder = tmp_path / "shapes"
+    for i in range(3):
+        shutil.copytree(f"{pybullet_data.getDataPath()}/random_urdfs/{i:03d}",
+                        folder / f"{i:03d}")
+    out = tmp_path / "eval"
+    assert main(["eval", "generalization", str(tiny_run), "--objects", str(folder),
+                 "--trials", "2", "--ceiling", "--workers", "2", "--out", str(out)]) == 0
+    rows = list(csv.reader((out / "object_set.csv").open()))
+    assert rows[0] == ["object", "cylinder", "ceiling"]
+    assert [r[0].split("/")[-1] for r in rows[1:]] == ["000.urdf", "001.urdf", "002.urdf"]
+    results = json.loads((out / "generalization.json").read_text())
+    for row, condition in zip(rows[1:], results[0]["conditions"], strict=True):
+        scripted = [t["scripted"] for t in condition["trials"]]
+        assert float(row[2]) == pytest.approx(np.mean(scripted))
+    assert (out / "object_set.png").stat().st_size > 1000
+    assert "cylinder: 3 objects, mean success" in capsys.readouterr().out
