@@ -182,8 +182,7 @@ class GPSAlgorithm:
             references = self._references(samples)
         with self._timed("traj_opt"):
             if self._previous:
-                for m in range(M):
-                    self.step_mult[m] = self._adapted_step(m, references[m], fits[m])
+                self.step_mult = self._adapted_steps(references, fits)
             kl = np.zeros(M)
             for m in range(M):
                 eps = kl_bound(self.config.step, self.step_mult[m], self.agent.T)
@@ -278,6 +277,15 @@ class GPSAlgorithm:
         result = optimize_trajectory(fit.dynamics, fit.cost, reference, eps, self.eta[m],
                                      self.config.traj_opt)
         return CStepResult(result.controller, result.eta, result.kl)
+
+    def _adapted_steps(self, references: Sequence[LinearGaussianController],
+                       fits: Sequence[ConditionFit]) -> np.ndarray:
+        """The new step multipliers (M,), from the second iteration on.
+
+        By default each condition's own (:meth:`_adapted_step`).
+        """
+        return np.array([self._adapted_step(m, references[m], fits[m])
+                         for m in range(len(fits))])
 
     def _adapted_step(self, m: int, reference: LinearGaussianController,
                       fit: ConditionFit) -> float:

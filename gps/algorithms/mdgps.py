@@ -4,14 +4,18 @@ from __future__ import annotations
 
 import dataclasses
 from collections.abc import Sequence
-from typing import ClassVar
+from typing import ClassVar, Literal
+
+import numpy as np
 
 from gps.agent import Policy
+from gps.algorithms.base import ConditionFit, expected_total_cost
 from gps.algorithms.config import PolicySettings
 from gps.algorithms.global_policy import GlobalPolicyAlgorithm
 from gps.algorithms.registry import register_algorithm
 from gps.controllers.linear_gaussian import LinearGaussianController
 from gps.sample import SampleList
+from gps.traj_opt.step_size import adapt_step_multiplier
 
 __all__ = ["MDGPS", "MDGPSSettings"]
 
@@ -25,6 +29,13 @@ class MDGPSSettings(PolicySettings):
 
     The C-step stays KL-close to the policy's linearisation on those samples and the step size
     compares its expected costs (Montgomery & Levine 2016, Algorithm 2, on-policy variant)."""
+    step_rule: Literal["laplace", "mc"] = "laplace"
+    """How the KL step adapts from the second iteration on. ``laplace``: per condition, the
+    improvement the last C-step predicted against the one the linearised policy shows under
+    the new samples' fit (Montgomery & Levine 2016 §4.3). ``mc``: one multiplier for every
+    condition, from the predicted improvement against the change of the samples' own mean
+    cost, averaged over the conditions (the ``mc`` rule of the GPS code base): it measures
+    the step with the costs the samples had, not with the linearisation's estimate."""
 
 
 @register_algorithm("mdgps")
@@ -39,6 +50,18 @@ class MDGPS(GlobalPolicyAlgorithm):
 
     Settings: ClassVar[type] = MDGPSSettings
     settings: MDGPSSettings
+
+    def _adapted_steps(self, references: Sequence[LinearGaussianController],
+                       fits: Sequence[ConditionFit]) -> np.ndarray:
+        if self.settings.step_rule == "laplace":
+            return super()._adapted_steps(references, fits)
+        previous = np.mean([f.sample_costs.sum(axis=1).mean() for _, f in self._previous])
+        predicted = np.mean([expected_total_cost(c, f) for c, (_, f)
+                             in zip(self.controllers, self._previous, strict=True)])
+        actual = np.mean([f.sample_costs.sum(axis=1).mean() for f in fits])
+        step = adapt_step_multiplier(float(np.mean(self.step_mult)), float(previous),
+                                     float(predicted), float(actual), self.config.step)
+        return np.full(len(fits), step)
 
     def _on_policy(self) -> bool:
         """True when this iteration's samples come from the global policy."""

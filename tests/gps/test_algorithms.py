@@ -94,9 +94,23 @@ def test_mdgps_on_policy_reaches_every_target(seed):
     assert np.all(distances < REACH), distances
 
 
-def test_mdgps_with_the_jacobian_linearisation_reaches_every_target():
-    distances = _mdgps_final_distances(1, linearization="jacobian")
+@pytest.mark.parametrize("settings", [{"linearization": "jacobian"}, {"step_rule": "mc"}])
+def test_mdgps_variants_reach_every_target(settings):
+    distances = _mdgps_final_distances(1, **settings)
     assert np.all(distances < REACH), distances
+
+
+def test_the_mc_step_rule_takes_one_step_for_every_condition():
+    """``mc``: the multiplier from the conditions' mean sample costs, the same for all."""
+    torch.set_num_threads(1)
+    agent, cost, init = _task(1)
+    policy_opt = TorchPolicyOpt(TorchPolicyOptConfig(iterations=300), agent.dO, agent.dU)
+    algorithm = make_algorithm("mdgps", agent, cost,
+                               _config(settings=MDGPSSettings(step_rule="mc")), init,
+                               policy_opt)
+    infos = [algorithm.iteration() for _ in range(3)]
+    assert all(np.ptp(info.step_mult) == 0 for info in infos)
+    assert not np.allclose(infos[-1].step_mult, 1.0)  # it adapted
 
 
 def test_same_seed_same_result():
