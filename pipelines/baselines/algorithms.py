@@ -172,6 +172,19 @@ def _plot(results: list[dict[str, Any]], path: Path) -> None:
     save_figure(fig, path)
 
 
+def _baseline_final(result: dict[str, Any]) -> dict[str, Any]:
+    """A baseline's final success: its evaluation, the protocol of GPS's final policy.
+
+    A result from before that evaluation existed gives its last training window, and says so.
+    """
+    if "evaluation" in result:
+        rates = [c["success_rate"] for c in result["evaluation"]["conditions"]]
+        return {"final_policy": result["evaluation"]["policy"],
+                "final_success": float(np.mean(rates))}
+    return {"final_policy": "state MLP, last training window",
+            "final_success": result["curve"][-1][1] if result["curve"] else None}
+
+
 def _baseline_rows(done: Path, task: str, preset: str, reward: str, T: int
                    ) -> list[dict[str, Any]]:
     """Rows of every finished baseline in ``done`` with this preset and reward, at any budget.
@@ -191,8 +204,7 @@ def _baseline_rows(done: Path, task: str, preset: str, reward: str, T: int
                      "task": task, "seed": result["seed"], "curve": result["curve"],
                      "rollouts_to_level": None if reached is None else reached // T,
                      "rollouts": result["env_steps"] // T,
-                     "final_policy": "state MLP, last training window",
-                     "final_success": result["curve"][-1][1] if result["curve"] else None,
+                     **_baseline_final(result),
                      "train_s": result["wall_s"]})
     rows.sort(key=lambda r: (r["method"], r["seed"]))
     return rows

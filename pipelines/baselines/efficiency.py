@@ -131,11 +131,16 @@ def baseline_job(algorithm: str, run_config: dict[str, Any], budget: int, seed: 
     stable-baselines3 writes its TensorBoard log there as ``<ALGO>-seed<N>_1``, beside a GPS
     run's (``gps train --tensorboard``).
 
+    The final model is then scored as a GPS run's final policy is
+    (:func:`pipelines.baselines.sb3.evaluate_model`: the run config's evaluation trials,
+    noise-free, the same placements for the same seed).
+
     Returns:
         ``{"method", "seed", "curve": [(steps, success), ...], "distance": [(steps, m),
-        ...], "episodes", "env_steps", "wall_s"}``; ``distance`` is the mean RMS distance of
-        the gripper's points from the posture's at the end of the window's episodes (before
-        the closing), which says whether a baseline that never grasps learnt to reach.
+        ...], "episodes", "env_steps", "wall_s", "evaluation"}``; ``distance`` is the mean
+        RMS distance of the gripper's points from the posture's at the end of the window's
+        episodes (before the closing), which says whether a baseline that never grasps
+        learnt to reach; ``evaluation`` is ``evaluation.json``'s layout.
     """
     from gps.utils.numerics import torch_threads
     from pipelines.baselines import sb3
@@ -157,13 +162,15 @@ def baseline_job(algorithm: str, run_config: dict[str, Any], budget: int, seed: 
                         reset_num_timesteps=done == 0,
                         tb_log_name=f"{algorithm.upper()}-seed{seed}")
             callback.save()
+        wall_s = round(callback.progress()["elapsed"], 1)
+        evaluation = sb3.evaluate_model(model, config)
     env = model.get_env()
     if env is not None:
         env.close()
     return {"method": algorithm.upper(), "seed": seed, "preset": preset, "reward": reward,
             "curve": callback.curve, "distance": callback.distance,
             "episodes": callback.episodes, "env_steps": int(model.num_timesteps),
-            "wall_s": round(callback.progress()["elapsed"], 1)}
+            "wall_s": wall_s, "evaluation": evaluation}
 
 
 def _resume(model: Any, callback: Any, checkpoint: str | None, label: str, budget: int,

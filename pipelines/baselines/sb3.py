@@ -21,7 +21,7 @@ from gps.utils.log import log_line
 from pipelines.baselines.checkpoint import save_checkpoint
 from pipelines.visuomotor.config import RunConfig
 
-__all__ = ["SuccessWindow", "env_factory", "make_model"]
+__all__ = ["SB3Policy", "SuccessWindow", "env_factory", "evaluate_model", "make_model"]
 
 
 def env_factory(config: RunConfig, reward: str) -> Callable[[], gym.Env]:
@@ -111,3 +111,47 @@ class SuccessWindow(BaseCallback):
             self.window, self.distances = [], []
             self.next_point += self.window_steps
         return True
+
+
+class SB3Policy:
+    """A trained model as a :class:`gps.agent.Policy` of the grasp world.
+
+    Its deterministic action on the gym env's state observation, rescaled to the effort
+    limits. The observation is ``BaxterGraspEnv``'s ``state`` variant, ``[x, true posture points]``
+    (normalised as the model's ``VecNormalize`` did in training, for PPO); the action the
+    inverse of ``RescaleAction``: ``u = a · effort``.
+    """
+
+    def __init__(self, model: PPO | SAC, world: Any):
+        self.model, self.world = model, world
+        self.normalize = model.get_vec_normalize_env()
+
+    def act(self, x: np.ndarray, obs: np.ndarray, t: int, noise: np.ndarray) -> np.ndarray:
+        """The deterministic action at state ``x``; ``obs`` and ``noise`` are unused."""
+        state: Any = np.concatenate([x, self.world.target_points]).astype(np.float32)
+        if self.normalize is not None:
+            state = self.normalize.normalize_obs(state)
+        action, _ = self.model.predict(state, deterministic=True)
+        return np.clip(action, -1.0, 1.0) * self.world.robot.effort
+
+
+def evaluate_model(model: PPO | SAC, config: RunConfig) -> dict[str, Any]:
+    """The model scored as ``gps train`` scores its final policy (``evaluation.json``).
+
+    The run's evaluation trials on its first condition (the baselines' task), noise-free,
+    placed and posture-erred by ``evaluation.placement`` (or the training placement) with
+    the run's seed: the same placements a GPS run of that config is evaluated on.
+    """
+    from envs.agent import GraspAgent
+    from envs.world import GraspWorld
+    from pipelines.visuomotor.evaluate import evaluate_policy
+
+    world = GraspWorld(config.world, config.conditions()[:1])
+    try:
+        agent = GraspAgent(world, images=False)
+        placement = config.evaluation.placement or config.placement
+        results = evaluate_policy(SB3Policy(model, world), agent, config.evaluation.trials,
+                                  placement, seed=config.seed, progress=False)
+    finally:
+        world.close()
+    return {"policy": "state MLP, deterministic", **results}

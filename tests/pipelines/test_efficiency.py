@@ -39,7 +39,7 @@ def test_steps_to_and_the_ratio_to_gps(tmp_path):
 
 @pytest.mark.integration
 @pytest.mark.parametrize("algorithm", ["ppo", "sac"])
-def test_a_baseline_trains_on_the_runs_task(algorithm, tiny_overrides, tmp_path):
+def test_a_baseline_trains_on_the_runs_task(algorithm, tiny_overrides, tiny_run, tmp_path):
     pytest.importorskip("stable_baselines3")
     config = load_run_config("quickstart", tiny_overrides)[0]
     # PPO: two whole rollouts of 256 steps; SAC: 140 gradient steps after its 100 random ones
@@ -57,6 +57,12 @@ def test_a_baseline_trains_on_the_runs_task(algorithm, tiny_overrides, tmp_path)
     again = baseline_job(algorithm, to_dict(config), budget=budget, seed=0, window=48,
                          hyperparameters=kwargs, tensorboard=str(tmp_path))
     assert again["curve"] == result["curve"]  # same seed, same result, logged or not
+    # one protocol: the final model is scored on the placements GPS's final policy was
+    gps_trials = json.loads((tiny_run / "evaluation.json").read_text())["conditions"][0]["trials"]
+    trials = result["evaluation"]["conditions"][0]["trials"]
+    assert [(t["offset"], t["posture_error"]) for t in trials] == [
+        (t["offset"], t["posture_error"]) for t in gps_trials]
+    assert again["evaluation"] == result["evaluation"]  # deterministic actions
     pytest.importorskip("tensorboard")
     from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 
