@@ -94,7 +94,8 @@ def test_mdgps_on_policy_reaches_every_target(seed):
     assert np.all(distances < REACH), distances
 
 
-@pytest.mark.parametrize("settings", [{"linearization": "jacobian"}, {"step_rule": "mc"}])
+@pytest.mark.parametrize("settings", [{"linearization": "jacobian"}, {"step_rule": "mc"},
+                                      {"step_rule": "controller"}])
 def test_mdgps_variants_reach_every_target(settings):
     distances = _mdgps_final_distances(1, **settings)
     assert np.all(distances < REACH), distances
