@@ -29,17 +29,16 @@ class MDGPSSettings(PolicySettings):
 
     The C-step stays KL-close to the policy's linearisation on those samples and the step size
     compares its expected costs (Montgomery & Levine 2016, Algorithm 2, on-policy variant)."""
-    step_rule: Literal["laplace", "mc", "controller"] = "laplace"
+    step_rule: Literal["laplace", "mc", "fixed"] = "laplace"
     """How the KL step adapts from the second iteration on. ``laplace``: per condition, the
     improvement the last C-step predicted against the one the linearised policy shows under
     the new samples' fit (Montgomery & Levine 2016 §4.3). ``mc``: one multiplier for every
     condition, from the predicted improvement against the change of the samples' own mean
-    cost, averaged over the conditions (the ``mc`` rule of the GPS code base).
-    ``controller``: per condition, against the improvement of the controller the samples
-    came from under their fit, the trajectory-optimisation rule (Levine & Abbeel 2014): it
-    asks whether the fitted model predicted the step it took, and leaves out what the S-step
-    then lost in following it, which a smaller step does not recover but only ties the
-    controller closer to the policy."""
+    cost, averaged over the conditions (the ``mc`` rule of the GPS code base). ``fixed``:
+    the step stays at ``step.initial_step_mult`` (mirror descent with a constant step, as
+    PIGPS): both adaptive rules charge the step with what the S-step loses in following the
+    local controllers, and a smaller step cannot recover that loss; it only binds the
+    controllers closer to the policy."""
 
 
 @register_algorithm("mdgps")
@@ -59,13 +58,8 @@ class MDGPS(GlobalPolicyAlgorithm):
                        fits: Sequence[ConditionFit]) -> np.ndarray:
         if self.settings.step_rule == "laplace":
             return super()._adapted_steps(references, fits)
-        if self.settings.step_rule == "controller":
-            return np.array([adapt_step_multiplier(
-                float(self.step_mult[m]),
-                previous=expected_total_cost(self._previous[m][0], self._previous[m][1]),
-                predicted=expected_total_cost(self.controllers[m], self._previous[m][1]),
-                actual=expected_total_cost(self._sampled_from(m, references[m]), fits[m]),
-                config=self.config.step) for m in range(len(fits))])
+        if self.settings.step_rule == "fixed":
+            return np.full(len(fits), self.config.step.initial_step_mult)
         previous = np.mean([f.sample_costs.sum(axis=1).mean() for _, f in self._previous])
         predicted = np.mean([expected_total_cost(c, f) for c, (_, f)
                              in zip(self.controllers, self._previous, strict=True)])

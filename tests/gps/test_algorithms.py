@@ -95,7 +95,7 @@ def test_mdgps_on_policy_reaches_every_target(seed):
 
 
 @pytest.mark.parametrize("settings", [{"linearization": "jacobian"}, {"step_rule": "mc"},
-                                      {"step_rule": "controller"}])
+                                      {"step_rule": "fixed"}])
 def test_mdgps_variants_reach_every_target(settings):
     distances = _mdgps_final_distances(1, **settings)
     assert np.all(distances < REACH), distances
