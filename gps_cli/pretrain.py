@@ -33,8 +33,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="train again even if the cache holds this regressor")
     parser.add_argument("--objects", nargs="+", metavar="OBJECT",
                         help="also report how far the object estimate lies from each of these "
-                             "objects (names or mesh/URDF paths), placed over the config's "
-                             "region with the arm at its start, as the policy first sees them")
+                             "objects (names, mesh/URDF files, folders or .txt lists of them), "
+                             "placed over the config's region with the arm at its start, as "
+                             "the policy first sees them")
     parser.add_argument("--trials", type=int, default=15,
                         help="placements per object for --objects (default 15)")
 

@@ -29,16 +29,17 @@ class MDGPSSettings(PolicySettings):
 
     The C-step stays KL-close to the policy's linearisation on those samples and the step size
     compares its expected costs (Montgomery & Levine 2016, Algorithm 2, on-policy variant)."""
-    step_rule: Literal["laplace", "mc", "fixed"] = "laplace"
-    """How the KL step adapts from the second iteration on. ``laplace``: per condition, the
-    improvement the last C-step predicted against the one the linearised policy shows under
-    the new samples' fit (Montgomery & Levine 2016 §4.3). ``mc``: one multiplier for every
-    condition, from the predicted improvement against the change of the samples' own mean
-    cost, averaged over the conditions (the ``mc`` rule of the GPS code base). ``fixed``:
-    the step stays at ``step.initial_step_mult`` (mirror descent with a constant step, as
-    PIGPS): both adaptive rules charge the step with what the S-step loses in following the
-    local controllers, and a smaller step cannot recover that loss; it only binds the
-    controllers closer to the policy."""
+    step_rule: Literal["laplace", "mc", "fixed"] = "fixed"
+    """How the KL step adapts from the second iteration on. ``fixed`` (default): the step
+    stays at ``step.initial_step_mult``, mirror descent with a constant step (as PIGPS).
+    ``laplace``: per condition, the improvement the last C-step predicted against the one the
+    linearised policy shows under the new samples' fit (Montgomery & Levine 2016 §4.3).
+    ``mc``: one multiplier for every condition, from the predicted improvement against the
+    change of the samples' own mean cost, averaged over the conditions (the ``mc`` rule of
+    the GPS code base). Both adaptive rules charge the step with what the S-step loses in
+    following the local controllers when the policy cannot act as they do (a CNN that
+    must find the object in its image, controllers that know where it is): a smaller step
+    cannot recover that loss, it only binds the controllers closer to the policy."""
 
 
 @register_algorithm("mdgps")
