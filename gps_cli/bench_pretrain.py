@@ -24,6 +24,8 @@ from typing import Any
 import numpy as np
 import torch
 
+from gps.utils.timing import throughput
+
 __all__ = ["run_pretrain"]
 
 
@@ -42,12 +44,7 @@ def _bare_images_per_s(images: np.ndarray, targets: np.ndarray, batch: int,
         loss.backward()
         optimizer.step()
 
-    for _ in range(3):
-        step()
-    start = time.perf_counter()
-    for _ in range(steps):
-        step()
-    return steps * batch / (time.perf_counter() - start)
+    return throughput(step, steps, batch, warmup=3)
 
 
 def run_pretrain(config_name: str = "sphere_cylinder_cube", images: int = 2000,

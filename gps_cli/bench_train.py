@@ -28,6 +28,8 @@ import numpy as np
 import torch
 from threadpoolctl import threadpool_limits
 
+from gps.utils.timing import throughput
+
 __all__ = ["run_train", "run_whole"]
 
 EVALUATION_TRIALS = 6
@@ -53,12 +55,7 @@ def _bare_images_per_s(network: torch.nn.Module, inputs: torch.Tensor, batch: in
         loss.backward()
         optimizer.step()
 
-    for _ in range(5):
-        step()
-    start = time.perf_counter()
-    for _ in range(steps):
-        step()
-    return steps * batch / (time.perf_counter() - start)
+    return throughput(step, steps, batch, warmup=5)
 
 
 def _denormal_figures(network: torch.nn.Module, inputs: torch.Tensor,

@@ -6,7 +6,7 @@ import statistics
 import time
 from collections.abc import Callable
 
-__all__ = ["median_ms"]
+__all__ = ["median_ms", "throughput"]
 
 
 def median_ms(fn: Callable[[], object], repeats: int) -> float:
@@ -22,3 +22,13 @@ def median_ms(fn: Callable[[], object], repeats: int) -> float:
         fn()
         times.append(time.perf_counter() - start)
     return 1e3 * statistics.median(times)
+
+
+def throughput(fn: Callable[[], object], calls: int, items_per_call: int, warmup: int) -> float:
+    """Items per second over ``calls`` calls of ``fn``, after ``warmup`` untimed calls."""
+    for _ in range(warmup):
+        fn()
+    start = time.perf_counter()
+    for _ in range(calls):
+        fn()
+    return calls * items_per_call / (time.perf_counter() - start)
