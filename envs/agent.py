@@ -137,7 +137,8 @@ class GraspAgent:
             x = world.step(u)
             if observer is not None:
                 observer()
-        return Sample(X, U, obs_all, success=world.finish(observer))
+        extras = {"final_state": x, "target_points": world.target_points.copy()}
+        return Sample(X, U, obs_all, success=world.finish(observer), extras=extras)
 
     def evaluate(self, trials: list[tuple[Policy, int, tuple[float, float],
                                           tuple[float, float, float]]]) -> list[Sample]:

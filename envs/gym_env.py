@@ -28,10 +28,36 @@ from envs.config import ConditionConfig, PlacementConfig, WorldConfig
 from envs.layout import STATE_SLICES
 from envs.world import GraspWorld
 
-__all__ = ["REWARDS", "BaxterGraspEnv"]
+__all__ = ["REWARDS", "BaxterGraspEnv", "step_reward"]
 
 REWARDS = ("cost", "shaped")
 """The rewards ``BaxterGraspEnv`` can give."""
+
+
+def step_reward(x: np.ndarray, u: np.ndarray, success: bool | None, reward: str,
+                cost_weights: tuple[float, float, float, float, float]) -> float:
+    """The reward of one step: action ``u`` that led to state ``x`` (see the module docstring).
+
+    Args:
+        x: The state after the step (the gripper's points relative to the true posture).
+        u: The torques applied.
+        success: The grasp outcome on the episode's last step; None on every other step.
+        reward: ``cost`` or ``shaped``.
+        cost_weights: ``(w_l2, w_log, alpha, w_u, w_g)``.
+    """
+    w_l2, w_log, alpha, w_u, w_g = cost_weights
+    eef = x[STATE_SLICES["eef"]]
+    d2 = float(np.sum(eef ** 2))
+    if reward == "cost":
+        cost = w_l2 * d2 + w_log * np.log(d2 + alpha) + w_u * float(u @ u)
+        if success is not None:
+            cost += w_g * (-10.0 if success else 1.0)
+    else:
+        rms = np.sqrt(d2 / (eef.size // 3))
+        cost = np.tanh(10.0 * rms) - 1.0 + w_u * float(u @ u)
+        if success:
+            cost -= 10.0 * w_g
+    return -float(cost)
 
 
 class BaxterGraspEnv(gym.Env[Any, np.ndarray]):
@@ -66,7 +92,8 @@ class BaxterGraspEnv(gym.Env[Any, np.ndarray]):
             raise ValueError(f"observation must be 'dict' or 'state', got {observation!r}")
         if reward not in REWARDS:
             raise ValueError(f"reward must be one of {REWARDS}, got {reward!r}")
-        self._reward = reward
+        self.reward = reward
+        """The reward this environment gives (one of :data:`REWARDS`)."""
         self._observation = observation
         base = world or WorldConfig()
         cam = dataclasses.replace(base.camera, width=image_size, height=image_size)
@@ -105,27 +132,16 @@ class BaxterGraspEnv(gym.Env[Any, np.ndarray]):
 
     def step(self, action: np.ndarray) -> tuple[Any, float, bool, bool, dict]:
         """One 40 Hz control step; the last one also closes the gripper and retracts."""
-        w_l2, w_log, alpha, w_u, w_g = self.cost_weights
         u = np.asarray(action, dtype=np.float64)
         x = self.world.step(u)
-        eef = x[STATE_SLICES["eef"]]
-        d2 = float(np.sum(eef ** 2))
-        if self._reward == "cost":
-            cost = w_l2 * d2 + w_log * np.log(d2 + alpha) + w_u * float(u @ u)
-        else:
-            rms = np.sqrt(d2 / (eef.size // 3))
-            cost = np.tanh(10.0 * rms) - 1.0 + w_u * float(u @ u)
-        info: dict[str, Any] = {"eef_distance": float(np.sqrt(d2))}
+        info: dict[str, Any] = {"eef_distance": float(np.linalg.norm(x[STATE_SLICES["eef"]]))}
         terminated = self.world.t >= self._config.episode_steps
         obs = self._obs(x)
+        success = None
         if terminated:
-            success = self.world.finish()
-            info["success"] = success
-            if self._reward == "cost":
-                cost += w_g * (-10.0 if success else 1.0)
-            elif success:
-                cost -= 10.0 * w_g
-        return obs, -float(cost), terminated, False, info
+            success = info["success"] = self.world.finish()
+        return (obs, step_reward(x, u, success, self.reward, self.cost_weights), terminated,
+                False, info)
 
     def render(self) -> np.ndarray:
         """The camera frame, (H, W, 3) uint8."""

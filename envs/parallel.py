@@ -73,6 +73,7 @@ class _Packed(NamedTuple):
     pixels: np.ndarray | None
     state: np.ndarray
     success: bool
+    extras: dict[str, np.ndarray]
 
 
 def _pack(sample: Sample, agent: GraspAgent) -> _Packed:
@@ -82,16 +83,18 @@ def _pack(sample: Sample, agent: GraspAgent) -> _Packed:
     exactly and :func:`_unpack` gives back the same floats.
     """
     if not agent.images:
-        return _Packed(sample.X, sample.U, None, sample.obs, sample.success)
+        return _Packed(sample.X, sample.U, None, sample.obs, sample.success,
+                       dict(sample.extras))
     n = agent.dO - agent.state_dim
     pixels = np.rint(sample.obs[:, :n] * 255.0).astype(np.uint8)
-    return _Packed(sample.X, sample.U, pixels, sample.obs[:, n:], sample.success)
+    return _Packed(sample.X, sample.U, pixels, sample.obs[:, n:], sample.success,
+                   dict(sample.extras))
 
 
 def _unpack(packed: _Packed) -> Sample:
     obs = packed.state if packed.pixels is None else np.concatenate(
         [packed.pixels.astype(np.float32) / 255.0, packed.state], axis=1)
-    return Sample(packed.X, packed.U, obs, packed.success)
+    return Sample(packed.X, packed.U, obs, packed.success, packed.extras)
 
 
 def _serve(connection: Any, args: tuple[Any, ...]) -> None:

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Iterator, Sequence
+from collections.abc import Iterator, Mapping, Sequence
 
 import numpy as np
 
@@ -20,12 +20,17 @@ class Sample:
         obs: Observations the policy saw, shape (T, dO).
         success: Task outcome reported by the agent (e.g. the grasp held); used by the
             final-step grasp cost of Beltran-Hernandez et al. eq. (2).
+        extras: Per-rollout values of the agent that the algorithms do not use but a
+            consumer of the rollouts may (the grasp agent: ``final_state``, the state after
+            the last action, and ``target_points``, the true grasp posture; the model-free
+            baselines turn them into transitions).
     """
 
     X: np.ndarray
     U: np.ndarray
     obs: np.ndarray
     success: bool = False
+    extras: Mapping[str, np.ndarray] = dataclasses.field(default_factory=dict)
 
     def __post_init__(self) -> None:
         T = self.X.shape[0]

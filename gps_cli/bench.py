@@ -39,8 +39,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                      help="baselines get this many times GPS's environment steps (default: "
                           "10 efficiency, 20 algorithms)")
     eff.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
-    eff.add_argument("--algos", nargs="*", default=["ppo", "sac"], choices=["ppo", "sac"],
-                     help="baselines (algorithms: none with an empty list)")
+    eff.add_argument("--algos", nargs="*", default=["ppo", "sac"],
+                     choices=["ppo", "sac", "rlpd"],
+                     help="baselines (algorithms: none with an empty list); rlpd is SAC with "
+                          "the same seed's GPS stage-1 rollouts as prior data (Ball et al. "
+                          "2023), which count in its budget")
     eff.add_argument("--preset", choices=["default", "zoo"],
                      help="baselines' hyperparameters: stable-baselines3's defaults or RL "
                           "Zoo's tuned ones (default: default efficiency, zoo algorithms)")

@@ -148,9 +148,11 @@ class GPSAlgorithm:
         self.dynamics_priors = [GMMPrior(prior) if prior else None for _ in range(M)]
         self._previous: list[tuple[LinearGaussianController, ConditionFit]] = []
         self.last_timings: dict[str, float] = {}
-        self._timer_stack: list[float] = []
         """Seconds spent in each phase of the latest iteration (sampling, dynamics,
         policy_linearization, traj_opt, policy_training)."""
+        self._timer_stack: list[float] = []
+        self.last_samples: list[SampleList] = []
+        """The latest iteration's samples, one list per condition (e.g. to save them)."""
 
     @contextmanager
     def _timed(self, phase: str) -> Iterator[None]:
@@ -175,7 +177,7 @@ class GPSAlgorithm:
         M = self.agent.conditions
         self.last_timings = {}
         with self._timed("sampling"):
-            samples = self._collect()
+            samples = self.last_samples = self._collect()
         with self._timed("dynamics"):
             fits = [self._fit_condition(m, samples[m]) for m in range(M)]
         with self._timed("policy_linearization"):

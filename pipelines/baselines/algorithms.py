@@ -41,6 +41,7 @@ from pipelines.baselines.efficiency import (
     steps_to,
 )
 from pipelines.evaluation.statistics import SeedEstimate, estimate, separation
+from pipelines.visuomotor.rollouts import ROLLOUTS_FILE
 
 __all__ = ["algorithm_overrides", "algorithm_result", "run_algorithms", "summarise",
            "write_algorithms"]
@@ -210,6 +211,20 @@ def _baseline_rows(done: Path, task: str, preset: str, reward: str, T: int
     return rows
 
 
+def _prior(out: Path, task: str, algorithms: list[str], seed: int) -> str:
+    """RLPD's prior data for ``seed``: the stage-1 rollouts of that seed's GPS run of ``task``.
+
+    MDGPS's run if it is in the comparison, else the first algorithm's (the runs sharing a
+    warm start share their stage 1).
+    """
+    algorithm = "mdgps" if "mdgps" in algorithms else algorithms[0]
+    path = out / "runs" / task / f"{algorithm}-seed{seed}" / ROLLOUTS_FILE
+    if not path.is_file():
+        raise ValueError(f"rlpd seed {seed} needs the GPS run of that seed ({path} is missing): "
+                         "give it among --seeds")
+    return str(path)
+
+
 def _train_and_read(config: dict[str, Any], out: str, algorithm: str, task: str,
                     seed: int) -> dict[str, Any]:
     """A job: train (or resume, or find finished) one run, then read its row."""
@@ -258,7 +273,8 @@ def run_algorithms(tasks: list[str], algorithms: list[str], seeds: list[int], ou
             baseline_name(b, s, budget, preset, reward)[:-len(".json")]: {
                 "algorithm": b, "run_config": to_dict(config.with_overrides(seed=s)),
                 "budget": budget, "seed": s, "window": window, "preset": preset,
-                "reward": reward}
+                "reward": reward, "prior": _prior(out, first, algorithms, s) if b == "rlpd"
+                else None}
             for b in baselines
             for s in (baseline_seeds if baseline_seeds is not None else seeds)})
         results += _baseline_rows(done, first, preset, reward, config.world.episode_steps)

@@ -26,13 +26,15 @@ import numpy as np
 
 from gps.utils.io import atomic_write_text
 from gps.utils.plotting import pyplot, save_figure
+from pipelines.visuomotor.rollouts import ROLLOUTS_FILE
 
 __all__ = ["ALGORITHMS", "PRESETS", "baseline_job", "baseline_name", "gps_curve", "mean_curve",
            "preset_hyperparameters", "run_baselines", "run_efficiency", "steps_to",
            "write_efficiency"]
 
-ALGORITHMS = ("ppo", "sac")
-"""Baselines of stable-baselines3 the benchmark runs."""
+ALGORITHMS = ("ppo", "sac", "rlpd")
+"""Baselines the benchmark runs: stable-baselines3's PPO and SAC, and RLPD (SAC with the GPS
+run's stage-1 rollouts as prior data, :mod:`pipelines.baselines.rlpd`)."""
 
 PRESETS = ("default", "zoo")
 """Hyperparameter presets of the baselines: stable-baselines3's defaults, or RL Zoo's."""
@@ -53,6 +55,8 @@ def preset_hyperparameters(algorithm: str, preset: str) -> tuple[dict[str, Any],
     """
     if preset not in PRESETS:
         raise ValueError(f"unknown preset {preset!r}; expected one of {PRESETS}")
+    if algorithm == "rlpd":
+        return _RLPD_PAPER, 1
     if preset == "default":
         return {}, 1
     from torch import nn
@@ -69,6 +73,19 @@ def preset_hyperparameters(algorithm: str, preset: str) -> tuple[dict[str, Any],
             "ent_coef": "auto", "gamma": 0.98, "tau": 0.02, "train_freq": 8,
             "gradient_steps": 8, "learning_starts": 10_000, "use_sde": True,
             "policy_kwargs": {"log_std_init": -3.0, "net_arch": [400, 300]}}, 1
+
+
+_RLPD_PAPER: dict[str, Any] = {
+    "learning_rate": 3e-4, "buffer_size": 1_000_000, "batch_size": 256, "gamma": 0.99,
+    "tau": 0.005, "train_freq": 1, "gradient_steps": 20, "learning_starts": 1000,
+    "ent_coef": "auto_1.0", "target_entropy": -3.5, "critic_subset": 2,
+    "policy_kwargs": {"net_arch": [256, 256], "n_critics": 10}}
+"""RLPD's settings for every preset (Ball et al. 2023, Table 4; RL Zoo has no RLPD entry):
+learning rate 3e-4, batch 256 (half prior data), γ 0.99, τ 0.005, 20 critic updates per
+environment step, 10 layer-normalised critics with targets over random pairs, ReLU
+networks of 256 × 256, the temperature from 1.0 with target entropy −dim(A)/2. The online
+buffer must hold a few episodes before the first update: here 1000 steps (10 episodes) of
+random actions."""
 
 
 def _linear(start: float) -> Any:
@@ -111,8 +128,8 @@ def baseline_job(algorithm: str, run_config: dict[str, Any], budget: int, seed: 
                  window: int = 5000, threads: int | None = 1,
                  hyperparameters: dict[str, Any] | None = None, preset: str = "default",
                  reward: str = "cost", checkpoint: str | None = None,
-                 checkpoint_every: int = 20_000, tensorboard: str | None = None
-                 ) -> dict[str, Any]:
+                 checkpoint_every: int = 20_000, tensorboard: str | None = None,
+                 prior: str | None = None) -> dict[str, Any]:
     """Train one baseline for ``budget`` steps on the task of ``run_config`` (its first object).
 
     The ``preset``'s hyperparameters (:func:`preset_hyperparameters`), updated by
@@ -130,6 +147,10 @@ def baseline_job(algorithm: str, run_config: dict[str, Any], budget: int, seed: 
     and ``episodes`` counts the finished ones. With ``tensorboard`` (a folder),
     stable-baselines3 writes its TensorBoard log there as ``<ALGO>-seed<N>_1``, beside a GPS
     run's (``gps train --tensorboard``).
+
+    RLPD needs ``prior``, a GPS run's ``stage1_rollouts.npz``. Its steps count against the
+    budget as GPS counts them (every stage-1 rollout's ``T`` steps): RLPD runs ``budget``
+    minus those online, and its curve counts both.
 
     The final model is then scored as a GPS run's final policy is
     (:func:`pipelines.baselines.sb3.evaluate_model`: the run config's evaluation trials,
@@ -149,13 +170,26 @@ def baseline_job(algorithm: str, run_config: dict[str, Any], budget: int, seed: 
     if algorithm not in ALGORITHMS:
         raise ValueError(f"unknown baseline {algorithm!r}; expected one of {ALGORITHMS}")
     config = run_config_from_dict(run_config)
+    rollouts, prior_steps = None, 0
+    if algorithm == "rlpd":
+        if prior is None:
+            raise ValueError("rlpd needs prior=<a GPS run's stage1_rollouts.npz>")
+        from pipelines.visuomotor.rollouts import load_rollouts
+
+        rollouts = load_rollouts(Path(prior))
+        prior_steps = int(rollouts["X"].shape[0] * rollouts["X"].shape[1])
+        if prior_steps >= budget:
+            raise ValueError(f"rlpd's budget of {budget} steps does not exceed its "
+                             f"{prior_steps} prior steps ({prior})")
+    budget -= prior_steps
     preset_kwargs, n_envs = preset_hyperparameters(algorithm, preset)
     callback = sb3.SuccessWindow(f"{algorithm} seed {seed}", budget, window, checkpoint,
                                  checkpoint_every)
     kwargs = {"seed": seed, "verbose": 0, "device": "cpu", "tensorboard_log": tensorboard,
               **preset_kwargs, **(hyperparameters or {})}
     with torch_threads(threads):
-        model = sb3.make_model(algorithm, sb3.env_factory(config, reward), n_envs, seed, kwargs)
+        model = sb3.make_model(algorithm, sb3.env_factory(config, reward), n_envs, seed, kwargs,
+                               rollouts)
         done = _resume(model, callback, checkpoint, f"{algorithm} seed {seed}", budget, seed)
         if done < budget:
             model.learn(total_timesteps=budget - done, callback=callback,
@@ -168,9 +202,10 @@ def baseline_job(algorithm: str, run_config: dict[str, Any], budget: int, seed: 
     if env is not None:
         env.close()
     return {"method": algorithm.upper(), "seed": seed, "preset": preset, "reward": reward,
-            "curve": callback.curve, "distance": callback.distance,
-            "episodes": callback.episodes, "env_steps": int(model.num_timesteps),
-            "wall_s": wall_s, "evaluation": evaluation}
+            "curve": [(s + prior_steps, v) for s, v in callback.curve],
+            "distance": [(s + prior_steps, v) for s, v in callback.distance],
+            "episodes": callback.episodes, "env_steps": int(model.num_timesteps) + prior_steps,
+            "prior_steps": prior_steps, "wall_s": wall_s, "evaluation": evaluation}
 
 
 def _resume(model: Any, callback: Any, checkpoint: str | None, label: str, budget: int,
@@ -297,8 +332,10 @@ def run_efficiency(config_name: str, seeds: list[int], algorithms: list[str],
         baseline_name(algorithm, s, budget, preset, reward)[:-len(".json")]: {
             "algorithm": algorithm, "run_config": to_dict(configs[s]), "budget": budget,
             "seed": s, "window": window, "preset": preset, "reward": reward,
-            "tensorboard": None if tensorboard is None else str(tensorboard)}
-        for algorithm in algorithms for s in seeds})
+            "tensorboard": None if tensorboard is None else str(tensorboard),
+            "prior": str(Path(run_dir) / ROLLOUTS_FILE) if algorithm == "rlpd" else None}
+        for algorithm in algorithms
+        for s, run_dir in zip(seeds, gps_runs, strict=True)})
     for algorithm in algorithms:
         for s in seeds:
             path = done_dir / baseline_name(algorithm, s, budget, preset, reward)

@@ -39,12 +39,28 @@ def env_factory(config: RunConfig, reward: str) -> Callable[[], gym.Env]:
 
 
 def make_model(algorithm: str, make: Callable[[], gym.Env], n_envs: int, seed: int,
-               kwargs: dict[str, Any]) -> PPO | SAC:
-    """PPO (with ``VecNormalize``, as RL Zoo) or SAC on ``n_envs`` copies of the task."""
+               kwargs: dict[str, Any], rollouts: dict[str, np.ndarray] | None = None
+               ) -> PPO | SAC:
+    """PPO (with ``VecNormalize``, as RL Zoo), SAC or RLPD on ``n_envs`` copies of the task.
+
+    RLPD's prior data are ``rollouts`` (:func:`pipelines.visuomotor.rollouts.load_rollouts`)
+    as the task's transitions (:func:`pipelines.baselines.rlpd.prior_transitions`).
+    """
     venv = DummyVecEnv([make] * n_envs)
     venv.seed(seed)
     if algorithm == "ppo":
         return PPO("MlpPolicy", VecNormalize(venv, gamma=0.99), **kwargs)
+    if algorithm == "rlpd":
+        from pipelines.baselines import rlpd
+
+        if rollouts is None:
+            raise ValueError("rlpd needs prior data: a GPS run's stage-1 rollouts")
+        env = venv.envs[0].unwrapped
+        assert isinstance(env, BaxterGraspEnv)
+        prior = rlpd.prior_transitions(rollouts, env.world.robot.effort, env.reward,
+                                  env.cost_weights)
+        return rlpd.RLPD(rlpd.RLPDPolicy, venv, replay_buffer_class=rlpd.MixedReplayBuffer,
+                    replay_buffer_kwargs={"prior": prior}, **kwargs)
     return SAC("MlpPolicy", venv, **kwargs)
 
 

@@ -15,7 +15,8 @@ out each condition's final local controller instead (``evaluation.json`` says so
 ``"policy"``).
 
 A run directory holds ``config.yaml`` (resolved), ``metrics.jsonl`` (one line per iteration),
-``checkpoint.pt`` (after every iteration, atomic), ``policy.pt``, ``evaluation.json`` and
+``checkpoint.pt`` (after every iteration, atomic), ``stage1_rollouts.npz`` (stage 1's
+rollouts, :mod:`pipelines.visuomotor.rollouts`), ``policy.pt``, ``evaluation.json`` and
 ``learning_curve.png``. ``--resume`` continues from the checkpoint and ends with the same
 policy as an uninterrupted run with the same seed.
 """
@@ -53,6 +54,7 @@ from pipelines.visuomotor.config import RunConfig
 from pipelines.visuomotor.evaluate import evaluate_policy
 from pipelines.visuomotor.plots import plot_learning_curve
 from pipelines.visuomotor.policy import FlatCNN, save_policy
+from pipelines.visuomotor.rollouts import ROLLOUTS_FILE, append_rollouts
 from pipelines.visuomotor.rundir import prepare_run_dir
 from pipelines.visuomotor.tensorboard import TensorBoardLog
 
@@ -372,6 +374,8 @@ class _Run:
                                                        it)
             record["policy_evaluation_s"] = time.perf_counter() - tic
         self.records.append(record)
+        if s == 0:
+            append_rollouts(self.out / ROLLOUTS_FILE, algorithm.last_samples, it)
         # the stage's algorithm state after iteration ``it``: a resumed run rebuilds this
         # stage's algorithm, loads it and goes on with iteration ``it + 1``. The metrics
         # file is rewritten from the checkpoint's records, so a kill between the two
