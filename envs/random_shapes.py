@@ -1,4 +1,4 @@
-"""Random compound shapes: objects the distance regressor sees so that it learns shape, not three.
+"""Random shapes: objects the distance regressor sees so that it learns shape, not three.
 
 Tobin et al. ("Domain randomization and generative models for robotic grasping", IROS 2018,
 §III-A) train grasping on procedurally generated objects, unions of random convex primitives,
@@ -8,11 +8,16 @@ primitives alone): a regressor that has only seen a 3.6 cm cube, cylinder and sp
 object's position from cues that hold for those three (the height of its blob in the image, its
 outline) and misplaces a lower or irregular object by a centimetre or more.
 
-Each shape is one URDF link of one to three primitives (boxes, cylinders, spheres) of random
-sizes, offsets and yaws, standing on its first part's flat bottom, written once to the disk
-cache. Loaded like any URDF object (:mod:`envs.objects`), it is scaled to the world's object
-size, set down in the pose it rests in, and its grasp posture is the planner's top grasp over
-its bounding box, the same rule as for every object brought by a user.
+Two kinds (:data:`KINDS`). A ``compound`` shape is one URDF link of one to three primitives
+(boxes, cylinders, spheres) of random sizes, offsets and yaws, standing on its first part's
+flat bottom. A ``blob`` follows Tobin et al.'s recipe (unions of random convex polytopes)
+more closely: a chain of two to six convex hulls of random points, each overlapping an
+earlier one, flat or tall, thin or round, with much of its bounding box empty (one OBJ of
+convex parts, which PyBullet collides as a compound of hulls). Both are written once to the
+disk cache. Loaded like any URDF object (:mod:`envs.objects`), a shape is scaled to the
+world's object size, set down in the pose it rests in, and its grasp posture is the
+planner's top grasp over its bounding box, the same rule as for every object brought by a
+user.
 """
 
 from __future__ import annotations
@@ -25,7 +30,10 @@ import numpy as np
 from envs.cache import cache_dir
 from gps.utils.io import atomic_write_text
 
-__all__ = ["SHAPES_VERSION", "random_shape_urdf", "random_shapes"]
+__all__ = ["KINDS", "SHAPES_VERSION", "random_blob_urdf", "random_shape_urdf", "random_shapes"]
+
+KINDS = ("compound", "blob", "mixed")
+"""Kinds of :func:`random_shapes`: compound primitives, blobs of hulls, or both alternating."""
 
 SHAPES_VERSION = 2
 """Bumped when the shape distribution changes, so that old files and data sets are not reused."""
@@ -114,20 +122,100 @@ def _stands(parts: list[_Part]) -> bool:
     return bool(np.all(np.abs(local) < 0.8 * np.asarray(half)))
 
 
-def random_shapes(count: int, seed: int = 0, root: Path | None = None) -> tuple[str, ...]:
+_BLOB_PARTS = (2, 6)
+"""Range of a blob's number of convex parts."""
+_BLOB_POINTS = 12
+"""Random points per part (its convex hull is the part)."""
+_BLOB_PART_SIZE = (0.15, 0.6)
+"""Range of a part's three semi-axes (the loader rescales the blob: only ratios matter)."""
+_BLOB_FLATTEN = (0.3, 1.0)
+"""Range of the factor on every part's height: one draw per blob, from flat to round."""
+
+
+def random_blob_urdf(rng: np.random.Generator, mesh_file: Path,
+                     name: str = "random_blob") -> str:
+    """A URDF (text) of a blob, its convex parts written to ``mesh_file`` (OBJ).
+
+    Each part is the convex hull of :data:`_BLOB_POINTS` points drawn in an ellipsoid of
+    semi-axes uniform in :data:`_BLOB_PART_SIZE`, the height scaled by the blob's factor in
+    :data:`_BLOB_FLATTEN`; each later part's centre is a random step of about one part size
+    from a random earlier part's, so the parts overlap and make one body, which branches.
+    Every point below the first part's centre is raised to it: the blob stands on a flat
+    base, and draws whose centre of mass is not well inside that base are redrawn, so that
+    it stands as it is drawn (the world refuses objects that tip).
+    """
+    import trimesh
+
+    from envs.meshes import write_obj
+
+    while True:
+        flatten = rng.uniform(*_BLOB_FLATTEN)
+        centres = [np.zeros(3)]
+        clouds = []
+        for k in range(int(rng.integers(_BLOB_PARTS[0], _BLOB_PARTS[1] + 1))):
+            axes = rng.uniform(*_BLOB_PART_SIZE, 3) * np.array([1.0, 1.0, flatten])
+            if k:
+                direction = rng.standard_normal(3) * np.array([1.0, 1.0, flatten])
+                step = direction / np.linalg.norm(direction) * rng.uniform(0.5, 1.0) * axes.max()
+                centres.append(centres[int(rng.integers(len(centres)))] + step)
+            points = rng.standard_normal((_BLOB_POINTS, 3))
+            points *= rng.uniform(0.0, 1.0, (_BLOB_POINTS, 1)) ** (1 / 3) / np.linalg.norm(
+                points, axis=1, keepdims=True)
+            cloud = centres[-1] + points * axes
+            cloud[:, 2] = np.maximum(cloud[:, 2], 0.0)
+            clouds.append(cloud)
+        with np.errstate(invalid="ignore", divide="ignore"):  # a flat part has no volume
+            parts = [trimesh.convex.convex_hull(cloud) for cloud in clouds]
+            solid = all(part.volume > 1e-6 for part in parts)
+        if solid and _blob_stands(parts):
+            break
+    write_obj(mesh_file, parts)
+    geometry = f'<geometry><mesh filename="{mesh_file.name}"/></geometry>'
+    return (f'<?xml version="1.0"?>\n<robot name="{name}">\n  <link name="base">\n'
+            f"    <visual>{geometry}</visual>\n    <collision>{geometry}</collision>\n"
+            "  </link>\n</robot>\n")
+
+
+def _blob_stands(parts: list) -> bool:
+    """True if the parts' centre of mass lies inside their base (at z = 0) shrunk to 80 %."""
+    from scipy.spatial import ConvexHull, QhullError
+
+    volumes = np.array([part.volume for part in parts])
+    com = volumes @ np.array([part.center_mass[:2] for part in parts]) / volumes.sum()
+    base = np.concatenate([part.vertices[np.abs(part.vertices[:, 2]) < 1e-9, :2]
+                           for part in parts])
+    if len(base) < 3:
+        return False
+    base = base.mean(axis=0) + 0.8 * (base - base.mean(axis=0))
+    try:
+        hull = ConvexHull(base)
+    except QhullError:  # a degenerate (line-like) base
+        return False
+    return bool(np.all(hull.equations[:, :2] @ com + hull.equations[:, 2] < 0.0))
+
+
+def random_shapes(count: int, seed: int = 0, root: Path | None = None,
+                  kind: str = "compound") -> tuple[str, ...]:
     """Paths of ``count`` random shapes (URDF files), written to the cache on first use.
 
-    Shape ``i`` is a function of ``(seed, i)`` alone, so the same seed gives the same shapes
-    and a longer list starts with a shorter one's.
+    Shape ``i`` is a function of ``(seed, kind, i)`` alone, so the same seed gives the same
+    shapes and a longer list starts with a shorter one's; ``mixed`` alternates a compound
+    shape and a blob.
     """
     if count < 0:
         raise ValueError(f"count must be >= 0, got {count}")
-    folder = (root or cache_dir("shapes")) / f"random-v{SHAPES_VERSION}-seed{seed}"
+    if kind not in KINDS:
+        raise ValueError(f"kind must be one of {KINDS}, got {kind!r}")
+    root = root or cache_dir("shapes")
     paths = []
     for i in range(count):
-        path = folder / f"shape-{i:03d}.urdf"
+        blob = kind == "blob" or (kind == "mixed" and i % 2 == 1)
+        family = "blob" if blob else "random"
+        path = root / f"{family}-v{SHAPES_VERSION}-seed{seed}" / f"shape-{i:03d}.urdf"
         if not path.is_file():
             rng = np.random.default_rng([seed, i])
-            atomic_write_text(path, random_shape_urdf(rng, f"random_shape_{i}"))
+            text = (random_blob_urdf(rng, path.with_suffix(".obj"), f"random_blob_{i}")
+                    if blob else random_shape_urdf(rng, f"random_shape_{i}"))
+            atomic_write_text(path, text)
         paths.append(str(path))
     return tuple(paths)

@@ -42,7 +42,7 @@ from tqdm import tqdm
 from envs.cache import cache_dir
 from envs.config import CameraConfig, ConditionConfig, WorldConfig
 from envs.grasp_posture import NOMINAL_GRIP_YAW
-from envs.random_shapes import SHAPES_VERSION, random_shapes
+from envs.random_shapes import KINDS, SHAPES_VERSION, random_shapes
 from envs.world import GraspWorld
 from gps.utils.io import atomic_write_bytes
 from gps.utils.keys import content_key
@@ -100,6 +100,8 @@ class DistanceDataConfig:
     random_shapes: int = 0
     """Random compound shapes (:mod:`envs.random_shapes`, seeded by ``seed``) added to the
     objects; 0: the ``objects`` alone."""
+    random_shape_kind: str = "compound"
+    """Which random shapes: one of ``envs.random_shapes.KINDS``."""
     random_shape_share: float = 0.5
     """With ``random_shapes``: share of the images that show one of them (uniformly), the rest
     showing the ``objects``."""
@@ -117,6 +119,9 @@ class DistanceDataConfig:
         if self.random_shapes < 0 or not 0.0 <= self.random_shape_share <= 1.0:
             raise ValueError(f"random_shapes must be >= 0 and random_shape_share in [0, 1], "
                              f"got {self.random_shapes} and {self.random_shape_share}")
+        if self.random_shape_kind not in KINDS:
+            raise ValueError(f"random_shape_kind must be one of {KINDS}, got "
+                             f"{self.random_shape_kind!r}")
         if self.object_colors not in ("own", "random"):
             raise ValueError(f"object_colors must be 'own' or 'random', got "
                              f"{self.object_colors!r}")
@@ -129,7 +134,8 @@ class DistanceDataConfig:
     @property
     def pool(self) -> tuple[str, ...]:
         """Every object an image may show: ``objects``, then the random shapes' URDF paths."""
-        return self.objects + random_shapes(self.random_shapes, self.seed)
+        return self.objects + random_shapes(self.random_shapes, self.seed,
+                                            kind=self.random_shape_kind)
 
     def world_config(self) -> WorldConfig:
         """The world whose camera renders the images."""

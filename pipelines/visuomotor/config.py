@@ -173,6 +173,9 @@ class PolicyConfig:
     """Random compound shapes added to the regressor's images, half of which show one of them
     (``DistanceDataConfig.random_shapes``), so that the object estimate holds for shapes the
     primitives do not teach (a lower or irregular object); 0: the three primitives alone."""
+    pretrain_random_shape_kind: Literal["compound", "blob", "mixed"] = "compound"
+    """Which random shapes (``envs.random_shapes.KINDS``): unions of primitives, blobs of
+    convex hulls, or both alternating (``DistanceDataConfig.random_shape_kind``)."""
     pretrain_seed: int | None = None
     """Seed of the regressor's data set and training; None: the run's seed. A comparison of
     algorithms over several seeds sets it, so that every run starts from one regressor and
@@ -300,7 +303,8 @@ class RunConfig:
         data = DistanceDataConfig(images=p.pretrain_images, camera=self.world.camera,
                                   seed=seed, object_colors=p.pretrain_object_colors,
                                   object_scale=p.pretrain_object_scale,
-                                  random_shapes=p.pretrain_random_shapes)
+                                  random_shapes=p.pretrain_random_shapes,
+                                  random_shape_kind=p.pretrain_random_shape_kind)
         return Pretraining(data, p.pretrain_epochs, seed, p.pretrain_targets,
                            p.pretrain_patience, p.pretrain_min_improvement, p.device)
 

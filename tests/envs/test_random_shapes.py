@@ -1,6 +1,9 @@
+from pathlib import Path
+
 import numpy as np
 import pybullet as p
 import pytest
+import trimesh
 
 from envs.config import ConditionConfig, WorldConfig
 from envs.objects import ObjectSpec, load_object
@@ -59,12 +62,44 @@ def test_shapes_load_sized_and_at_rest_on_the_table(shapes, table):
                                                                          "sphere"))
 
 
-def test_shapes_pass_the_worlds_upright_check(tmp_path):
+@pytest.mark.parametrize("kind", ["compound", "blob"])
+def test_shapes_pass_the_worlds_upright_check(kind, tmp_path):
     """The world refuses an object that tips at reset; none of the first 24 shapes may."""
-    shapes = random_shapes(24, seed=0, root=tmp_path)
+    shapes = random_shapes(24, seed=0, root=tmp_path, kind=kind)
     world = GraspWorld(WorldConfig(robot_visual="none"), [ConditionConfig(s) for s in shapes])
     try:
         for k in range(len(shapes)):
             world.reset(k)
     finally:
         world.close()
+
+
+def test_blobs_are_chains_of_overlapping_convex_parts_resting_on_the_table(table, tmp_path):
+    from envs.meshes import load_hulls
+
+    client, surface = table
+    blobs = random_shapes(8, seed=1, root=tmp_path, kind="blob")
+    assert random_shapes(8, seed=1, root=tmp_path, kind="mixed")[1::2] == blobs[1::2]
+    fills = []
+    for path in blobs:
+        hulls = load_hulls(Path(path).with_suffix(".obj"))
+        assert 2 <= len(hulls) <= 6 and all(h.is_convex for h in hulls)
+        # one body: every part overlaps another (their bounding boxes intersect)
+        for k, h in enumerate(hulls):
+            others = [o for j, o in enumerate(hulls) if j != k]
+            assert any(np.all(h.bounds[0] <= o.bounds[1]) and np.all(o.bounds[0] <= h.bounds[1])
+                       for o in others), path
+        obj = load_object(ObjectSpec(path, size=SIZE), client, (0.0, 0.0, TABLE_TOP))
+        assert max(2 * obj.half_extents) == pytest.approx(SIZE, abs=1e-9)
+        start = np.array(p.getBasePositionAndOrientation(obj.body_id, physicsClientId=client)[0])
+        for _ in range(120):
+            p.stepSimulation(physicsClientId=client)
+        end = np.array(p.getBasePositionAndOrientation(obj.body_id, physicsClientId=client)[0])
+        assert np.linalg.norm(end - start) < 1e-3, path
+        p.removeBody(obj.body_id, physicsClientId=client)
+        union = trimesh.util.concatenate(hulls)
+        fills.append(sum(h.volume for h in hulls) / np.prod(union.extents))
+    # unlike a primitive, much of a blob's bounding box is empty
+    assert np.median(fills) < 0.6
+    with pytest.raises(ValueError, match="kind"):
+        random_shapes(1, kind="round")
