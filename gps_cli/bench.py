@@ -69,6 +69,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                      help="registered algorithms to compare (default: all)")
     alg.add_argument("--baseline-seeds", type=int, nargs="+",
                      help="seeds of the baselines (default: --seeds)")
+    alg.add_argument("--baseline-set", action="append", default=[], metavar="KEY=VALUE",
+                     help="override a baseline hyperparameter (a keyword of SB3's PPO/SAC or "
+                          "of RLPD; dotted keys reach into dicts, e.g. "
+                          "policy_kwargs.n_critics=2; values are YAML); each setting is its "
+                          "own row")
     alg.add_argument("--baseline-steps", type=int,
                      help="baselines' environment steps (default: --budget-multiplier times "
                           "the most a GPS run of the first task used)")
@@ -115,6 +120,7 @@ def run(args: argparse.Namespace) -> int:
             args.reward or "cost", args.tensorboard)
     if args.part == "algorithms":
         from gps.algorithms import algorithm_names
+        from gps.utils.config import apply_overrides
         from pipelines.baselines.algorithms import run_algorithms
         from pipelines.sweep.backends import make_backend
 
@@ -123,7 +129,8 @@ def run(args: argparse.Namespace) -> int:
             args.tasks, args.gps_algorithms or algorithm_names(), args.seeds, out_dir,
             make_backend("local", args.workers), tuple(args.set), tuple(args.algos),
             args.budget_multiplier or 20.0, args.preset or "zoo", args.reward or "shaped",
-            args.baseline_seeds, args.window, args.baseline_steps)
+            args.baseline_seeds, args.window, args.baseline_steps,
+            apply_overrides({}, args.baseline_set, "--baseline-set"))
         if not args.json:  # the table, as written to algorithms.md
             print((out_dir / "algorithms.md").read_text(), end="")
             return 0

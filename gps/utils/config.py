@@ -183,8 +183,11 @@ def read_yaml_mapping(path: str | Path) -> dict[str, Any]:
     return data
 
 
-def apply_overrides(data: dict[str, Any], overrides: list[str]) -> dict[str, Any]:
+def apply_overrides(data: dict[str, Any], overrides: list[str],
+                    flag: str = "--set") -> dict[str, Any]:
     """Apply ``key.sub=value`` overrides (values parsed as YAML) to plain config data, in place.
+
+    ``flag`` names the command-line option in the error messages.
 
     Raises:
         ConfigError: An override without ``=``, a value that is not YAML, or a key whose
@@ -193,17 +196,17 @@ def apply_overrides(data: dict[str, Any], overrides: list[str]) -> dict[str, Any
     for item in overrides:
         key, sep, text = item.partition("=")
         if not sep or not key:
-            raise ConfigError(f"--set needs KEY=VALUE, got {item!r}")
+            raise ConfigError(f"{flag} needs KEY=VALUE, got {item!r}")
         node = data
         *parents, leaf = key.split(".")
         for part in parents:
             node = node.setdefault(part, {})
             if not isinstance(node, dict):
-                raise ConfigError(f"--set {key}: '{part}' is not a section")
+                raise ConfigError(f"{flag} {key}: '{part}' is not a section")
         try:
             node[leaf] = yaml.safe_load(text)
         except yaml.YAMLError as err:
-            raise ConfigError(f"--set {key}: {text!r} is not a YAML value ({err})") from err
+            raise ConfigError(f"{flag} {key}: {text!r} is not a YAML value ({err})") from err
     return data
 
 

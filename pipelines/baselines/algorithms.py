@@ -38,6 +38,7 @@ from pipelines.baselines.efficiency import (
     gps_curve,
     mean_curve,
     run_baselines,
+    setting_label,
     steps_to,
 )
 from pipelines.evaluation.statistics import SeedEstimate, estimate, separation
@@ -200,8 +201,9 @@ def _baseline_rows(done: Path, task: str, preset: str, reward: str, T: int
             continue
         budget = int(path.stem.rsplit("-", 1)[1])
         reached = steps_to(result["curve"], LEVEL)
+        setting = setting_label(result.get("hyperparameters"))
         rows.append({"method": f"{result['method']} ({preset}, {reward} reward, "
-                               f"{budget // 1000}k steps)",
+                               f"{budget // 1000}k steps{', ' + setting if setting else ''})",
                      "task": task, "seed": result["seed"], "curve": result["curve"],
                      "rollouts_to_level": None if reached is None else reached // T,
                      "rollouts": result["env_steps"] // T,
@@ -239,13 +241,15 @@ def run_algorithms(tasks: list[str], algorithms: list[str], seeds: list[int], ou
                    baselines: tuple[str, ...] = (), multiplier: float = 20.0,
                    preset: str = "zoo", reward: str = "shaped",
                    baseline_seeds: list[int] | None = None, window: int = 5000,
-                   baseline_steps: int | None = None) -> list[dict[str, Any]]:
+                   baseline_steps: int | None = None,
+                   hyperparameters: dict[str, Any] | None = None) -> list[dict[str, Any]]:
     """Train every (task, algorithm, seed) into ``out/runs/`` and write the comparison.
 
     Resumable: finished runs are read, unfinished ones resume their checkpoints, finished
     baselines are kept in ``out/baselines/``. Baselines train on ``tasks[0]`` for
     ``baseline_steps`` environment steps, or (None) ``multiplier`` times the most a GPS run
-    of that task used.
+    of that task used, with the preset's settings updated by ``hyperparameters`` (see
+    :func:`~pipelines.baselines.efficiency.baseline_job`).
     """
     from gps.utils.config import to_dict
     from pipelines.sweep.backends import Job
@@ -270,11 +274,11 @@ def run_algorithms(tasks: list[str], algorithms: list[str], seeds: list[int], ou
         config, _ = load_run_config(tasks[0], list(overrides), 0)
         done = out / "baselines"
         run_baselines(backend, done, {
-            baseline_name(b, s, budget, preset, reward)[:-len(".json")]: {
+            baseline_name(b, s, budget, preset, reward, hyperparameters)[:-len(".json")]: {
                 "algorithm": b, "run_config": to_dict(config.with_overrides(seed=s)),
                 "budget": budget, "seed": s, "window": window, "preset": preset,
-                "reward": reward, "prior": _prior(out, first, algorithms, s) if b == "rlpd"
-                else None}
+                "reward": reward, "hyperparameters": hyperparameters,
+                "prior": _prior(out, first, algorithms, s) if b == "rlpd" else None}
             for b in baselines
             for s in (baseline_seeds if baseline_seeds is not None else seeds)})
         results += _baseline_rows(done, first, preset, reward, config.world.episode_steps)

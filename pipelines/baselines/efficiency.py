@@ -29,7 +29,8 @@ from gps.utils.plotting import pyplot, save_figure
 from pipelines.visuomotor.rollouts import ROLLOUTS_FILE
 
 __all__ = ["ALGORITHMS", "PRESETS", "baseline_job", "baseline_name", "gps_curve", "mean_curve",
-           "preset_hyperparameters", "run_baselines", "run_efficiency", "steps_to",
+           "preset_hyperparameters", "run_baselines", "run_efficiency", "setting_label",
+           "steps_to",
            "write_efficiency"]
 
 ALGORITHMS = ("ppo", "sac", "rlpd")
@@ -133,7 +134,8 @@ def baseline_job(algorithm: str, run_config: dict[str, Any], budget: int, seed: 
     """Train one baseline for ``budget`` steps on the task of ``run_config`` (its first object).
 
     The ``preset``'s hyperparameters (:func:`preset_hyperparameters`), updated by
-    ``hyperparameters`` (keyword arguments of the ``PPO``/``SAC`` constructor). PPO collects
+    ``hyperparameters`` (keyword arguments of the ``PPO``/``SAC``/``RLPD`` constructor; a
+    nested dict such as ``policy_kwargs`` updates the preset's key by key). PPO collects
     whole rollouts of ``n_steps`` (default 2048) in each environment, so its budget rounds up
     to a multiple of that. Actions are rescaled to [-1, 1] (the effort limits), and PPO
     normalises observations and rewards (``VecNormalize``), as RL Zoo does for continuous
@@ -186,7 +188,7 @@ def baseline_job(algorithm: str, run_config: dict[str, Any], budget: int, seed: 
     callback = sb3.SuccessWindow(f"{algorithm} seed {seed}", budget, window, checkpoint,
                                  checkpoint_every)
     kwargs = {"seed": seed, "verbose": 0, "device": "cpu", "tensorboard_log": tensorboard,
-              **preset_kwargs, **(hyperparameters or {})}
+              **_merged(preset_kwargs, hyperparameters or {})}
     with torch_threads(threads):
         model = sb3.make_model(algorithm, sb3.env_factory(config, reward), n_envs, seed, kwargs,
                                rollouts)
@@ -205,7 +207,8 @@ def baseline_job(algorithm: str, run_config: dict[str, Any], budget: int, seed: 
             "curve": [(s + prior_steps, v) for s, v in callback.curve],
             "distance": [(s + prior_steps, v) for s, v in callback.distance],
             "episodes": callback.episodes, "env_steps": int(model.num_timesteps) + prior_steps,
-            "prior_steps": prior_steps, "wall_s": wall_s, "evaluation": evaluation}
+            "prior_steps": prior_steps, "hyperparameters": hyperparameters or {},
+            "wall_s": wall_s, "evaluation": evaluation}
 
 
 def _resume(model: Any, callback: Any, checkpoint: str | None, label: str, budget: int,
@@ -289,10 +292,39 @@ def _plot(results: list[dict[str, Any]], methods: list[str], path: Path, level: 
     save_figure(fig, path)
 
 
-def baseline_name(algorithm: str, seed: int, budget: int, preset: str, reward: str) -> str:
-    """File name of a finished baseline (the defaults keep their older names)."""
+def baseline_name(algorithm: str, seed: int, budget: int, preset: str, reward: str,
+                  hyperparameters: dict[str, Any] | None = None) -> str:
+    """File name of a finished baseline (the defaults keep their older names).
+
+    Overridden ``hyperparameters`` add a key of their values, so each setting of a tuning
+    pass is its own result.
+    """
+    from gps.utils.keys import content_key
+
     setting = "" if (preset, reward) == ("default", "cost") else f"-{preset}-{reward}"
+    if hyperparameters:
+        setting += f"-h{content_key(hyperparameters, length=8)}"
     return f"{algorithm}{setting}-seed{seed}-{budget}.json"
+
+
+def setting_label(hyperparameters: dict[str, Any] | None, prefix: str = "") -> str:
+    """``key=value`` of every overridden hyperparameter, dotted into nested dicts, sorted."""
+    items = []
+    for key, value in sorted((hyperparameters or {}).items()):
+        if isinstance(value, dict):
+            items.append(setting_label(value, f"{prefix}{key}."))
+        else:
+            items.append(f"{prefix}{key}={value}")
+    return " ".join(items)
+
+
+def _merged(base: dict[str, Any], update: dict[str, Any]) -> dict[str, Any]:
+    """``base`` updated by ``update``, nested dicts merged key by key (neither is changed)."""
+    out = dict(base)
+    for key, value in update.items():
+        out[key] = (_merged(out[key], value) if isinstance(value, dict)
+                    and isinstance(out.get(key), dict) else value)
+    return out
 
 
 def run_efficiency(config_name: str, seeds: list[int], algorithms: list[str],

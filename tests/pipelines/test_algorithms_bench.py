@@ -6,7 +6,7 @@ from types import SimpleNamespace
 import pytest
 
 from pipelines.baselines.algorithms import algorithm_overrides, summarise, write_algorithms
-from pipelines.baselines.efficiency import preset_hyperparameters
+from pipelines.baselines.efficiency import baseline_name, preset_hyperparameters
 from pipelines.visuomotor.evaluate import evaluate_policy
 from pipelines.visuomotor.train import train
 
@@ -77,7 +77,6 @@ def test_a_trajectory_only_run_trains_no_cnn_and_evaluates_its_local_controllers
 
 def test_every_finished_baseline_of_the_setting_joins_at_its_own_budget(tmp_path):
     from pipelines.baselines.algorithms import _baseline_rows
-    from pipelines.baselines.efficiency import baseline_name
 
     def write(algorithm, seed, budget, preset, curve):
         result = {"method": algorithm.upper(), "seed": seed, "preset": preset,
@@ -92,3 +91,20 @@ def test_every_finished_baseline_of_the_setting_joins_at_its_own_budget(tmp_path
         ("PPO (zoo, shaped reward, 240k steps)", 0), ("SAC (zoo, shaped reward, 60k steps)", 0)]
     assert rows[0]["rollouts_to_level"] == 2400 and rows[0]["rollouts"] == 2400
     assert rows[1]["rollouts_to_level"] is None and rows[1]["final_success"] == 0.4
+
+
+def test_each_hyperparameter_setting_is_its_own_result_and_row_label():
+    from pipelines.baselines.efficiency import _merged, setting_label
+
+    tuned = {"gradient_steps": 2, "policy_kwargs": {"n_critics": 2}}
+    names = {baseline_name("rlpd", 0, 12000, "zoo", "shaped", h)
+             for h in (None, tuned, {"gradient_steps": 4})}
+    assert len(names) == 3
+    assert baseline_name("rlpd", 0, 12000, "zoo", "shaped", tuned) == baseline_name(
+        "rlpd", 0, 12000, "zoo", "shaped", {"policy_kwargs": {"n_critics": 2},
+                                            "gradient_steps": 2})
+    assert setting_label(tuned) == "gradient_steps=2 policy_kwargs.n_critics=2"
+    preset = {"gradient_steps": 20, "policy_kwargs": {"net_arch": [256, 256], "n_critics": 10}}
+    assert _merged(preset, tuned) == {"gradient_steps": 2, "policy_kwargs": {
+        "net_arch": [256, 256], "n_critics": 2}}
+    assert preset["policy_kwargs"]["n_critics"] == 10  # the preset is not changed
