@@ -108,3 +108,15 @@ def test_each_hyperparameter_setting_is_its_own_result_and_row_label():
     assert _merged(preset, tuned) == {"gradient_steps": 2, "policy_kwargs": {
         "net_arch": [256, 256], "n_critics": 2}}
     assert preset["policy_kwargs"]["n_critics"] == 10  # the preset is not changed
+
+
+def test_rlpd_takes_the_stage1_rollouts_of_its_seeds_gps_run(tmp_path):
+    from pipelines.baselines.algorithms import _prior
+
+    run = tmp_path / "runs" / "cylinder" / "mdgps-seed1"
+    run.mkdir(parents=True)
+    (run / "stage1_rollouts.npz").write_bytes(b"")
+    assert _prior(tmp_path, "cylinder", ["badmm", "mdgps"], 1) == str(
+        run / "stage1_rollouts.npz")
+    with pytest.raises(ValueError, match="rlpd seed 2 needs the GPS run"):
+        _prior(tmp_path, "cylinder", ["badmm", "mdgps"], 2)
