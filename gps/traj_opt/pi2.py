@@ -148,6 +148,10 @@ def pi2_update(actions: np.ndarray, costs: np.ndarray, covariance: np.ndarray,
     at that fixed temperature: PILQR's PI2 half (Chebotar, Hausman et al. 2017), where the
     temperature comes from the total cost and the weights from the residual the LQR step
     left, so that the step shrinks with the residual instead of always spending ``eps``.
+    The temperature is never below the one that spends ``eps`` on ``costs`` themselves, so
+    the step keeps its KL bound when the residual spreads more than the total cost does (a
+    quadratic cost model far off on some samples): at the total cost's temperature alone
+    the weights would fall on a single sample.
 
     Args:
         actions: The sampled values of the part being updated, shape (N, T, dU): for a
@@ -189,7 +193,11 @@ def pi2_update(actions: np.ndarray, costs: np.ndarray, covariance: np.ndarray,
     for t in range(T):
         eta[t], w = pi2_temperature(S_temperature[:, t], float(eps_t[t]), config)
         if S_temperature is not S:
-            w = pi2_weights(S[:, t], eta[t])
+            own, bounded = pi2_temperature(S[:, t], float(eps_t[t]), config)
+            if own > eta[t]:
+                eta[t], w = own, bounded
+            else:
+                w = pi2_weights(S[:, t], eta[t])
         kl[t] = weights_kl(w)
         mean[t] = w @ actions[:, t]
         diff = actions[:, t] - mean[t]

@@ -138,3 +138,18 @@ def test_pilqr_covariance_is_the_lqr_one_at_zero_residual():
     np.testing.assert_allclose(result.controller.pol_covar, lqr.pol_covar, rtol=0.05,
                                atol=0.05 * np.abs(lqr.pol_covar).max())
     assert not np.allclose(sampled_from.pol_covar, lqr.pol_covar, rtol=0.3)
+
+
+def test_pilqr_keeps_its_kl_bound_when_the_residual_dwarfs_the_cost():
+    # a cost model far off on the samples (1000x the curvature that the costs have): the
+    # residual spreads far more than the cost. At the total cost's temperature alone its
+    # weights would fall on one sample (KL log N = 3.9 nats).
+    problem = _pilqr_problem(N=50)
+    dynamics, model, reference, sampled_from, X, U, xi = problem
+    far_off = QuadraticCost(1e3 * model.Cm, model.cv, model.cc)
+    costs = 1e-3 * quadratic_cost_at(far_off, X, U) + 0.01 * xi[:, :, 0]
+    result = pilqr_step(dynamics, far_off, reference, sampled_from, X, U, costs,
+                        eps=2.0, eta=1.0, pi2_eps=0.5, traj_opt=TrajOptConfig(),
+                        pi2=PI2Config())
+    assert result.pi2_kl.max() <= 0.5 * 1.01  # the temperature search's tolerance
+    assert result.pi2_kl.max() > 0.4  # still a step: the bound is spent, not avoided
