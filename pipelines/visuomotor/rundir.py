@@ -13,7 +13,7 @@ from typing import Any
 
 import yaml
 
-from gps.utils.config import ConfigError, to_dict
+from gps.utils.config import ConfigError, from_dict, to_dict
 from gps.utils.io import atomic_write_text
 
 __all__ = ["EXECUTION_KEYS", "RunDirError", "config_differences", "prepare_run_dir"]
@@ -66,7 +66,7 @@ def prepare_run_dir(out: Path, config: Any, resume: bool) -> bool:
             raise RunDirError(f"--resume: {out} holds no checkpoint to resume; start the run "
                               "without --resume")
         saved = yaml.safe_load(saved_path.read_text()) if saved_path.is_file() else {}
-        differ = [k for k in config_differences(saved or {}, current)
+        differ = [k for k in config_differences(_with_defaults(saved or {}, config), current)
                   if k not in EXECUTION_KEYS]
         if differ:
             raise RunDirError(f"--resume: the config differs from {saved_path} in "
@@ -80,6 +80,19 @@ def prepare_run_dir(out: Path, config: Any, resume: bool) -> bool:
     _remove_stray_temporaries(out)
     atomic_write_text(saved_path, yaml.safe_dump(current, sort_keys=False))
     return False
+
+
+def _with_defaults(saved: dict[str, Any], config: Any) -> dict[str, Any]:
+    """The saved config with the defaults of keys it lacks (added to the code since).
+
+    A run saved before a setting existed ran with that setting's default, so a resume with
+    the default is the same run. A saved config that no longer builds (a key removed since)
+    is compared as it is, and the comparison names the key.
+    """
+    try:
+        return to_dict(from_dict(type(config), saved))
+    except (ConfigError, TypeError, ValueError):
+        return saved
 
 
 def _remove_stray_temporaries(out: Path) -> None:

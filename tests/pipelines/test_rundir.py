@@ -46,3 +46,21 @@ def test_config_differences_walks_nested_sections():
     b = to_dict(RunConfig(seed=4))
     b["world"]["camera"]["width"] = 32
     assert config_differences(a, b) == ["seed", "world.camera.width"]
+
+
+def test_a_run_saved_before_a_setting_existed_resumes_with_its_default(tmp_path):
+    out = tmp_path / "run"
+    prepare_run_dir(out, RunConfig(), resume=False)
+    (out / "checkpoint.pt").write_bytes(b"x")
+    saved = yaml.safe_load((out / "config.yaml").read_text())
+    del saved["policy"]["pretrain_random_shapes"]  # as written by an older version
+    saved["policy"]["no_longer_a_setting"] = 1
+    (out / "config.yaml").write_text(yaml.safe_dump(saved))
+    with pytest.raises(RunDirError, match="no_longer_a_setting"):
+        prepare_run_dir(out, RunConfig(), resume=True)
+    del saved["policy"]["no_longer_a_setting"]
+    (out / "config.yaml").write_text(yaml.safe_dump(saved))
+    assert prepare_run_dir(out, RunConfig(), resume=True)
+    with pytest.raises(RunDirError, match="policy.pretrain_random_shapes"):
+        prepare_run_dir(out, RunConfig(policy=RunConfig().policy.__class__(
+            pretrain_random_shapes=3)), resume=True)
