@@ -38,22 +38,28 @@ def test_same_seed_same_shapes_and_a_longer_list_extends_a_shorter(shapes, tmp_p
         random_shapes(-1)
 
 
+def _settle(path, client, surface):
+    """Load ``path`` on the table, check its size and that it neither drops nor sinks in
+    half a second; its half extents."""
+    obj = load_object(ObjectSpec(path, size=SIZE), client, (0.0, 0.0, TABLE_TOP))
+    assert max(2 * obj.half_extents) == pytest.approx(SIZE, abs=1e-9)
+    start = np.array(p.getBasePositionAndOrientation(obj.body_id, physicsClientId=client)[0])
+    for _ in range(120):
+        p.stepSimulation(physicsClientId=client)
+    end = np.array(p.getBasePositionAndOrientation(obj.body_id, physicsClientId=client)[0])
+    assert np.linalg.norm(end - start) < 1e-3, path
+    assert -min(c[8] for c in p.getContactPoints(obj.body_id, surface,
+                                                 physicsClientId=client)) < 1e-4
+    p.removeBody(obj.body_id, physicsClientId=client)
+    return obj.half_extents
+
+
 def test_shapes_load_sized_and_at_rest_on_the_table(shapes, table):
     """Every shape loads as one body of the object size that neither drops nor sinks."""
     client, surface = table
     heights = []
     for path in shapes:
-        obj = load_object(ObjectSpec(path, size=SIZE), client, (0.0, 0.0, TABLE_TOP))
-        assert max(2 * obj.half_extents) == pytest.approx(SIZE, abs=1e-9)
-        start = np.array(p.getBasePositionAndOrientation(obj.body_id, physicsClientId=client)[0])
-        for _ in range(120):
-            p.stepSimulation(physicsClientId=client)
-        end = np.array(p.getBasePositionAndOrientation(obj.body_id, physicsClientId=client)[0])
-        assert np.linalg.norm(end - start) < 1e-3, path
-        assert -min(c[8] for c in p.getContactPoints(obj.body_id, surface,
-                                                     physicsClientId=client)) < 1e-4
-        heights.append(2 * obj.half_extents[2])
-        p.removeBody(obj.body_id, physicsClientId=client)
+        heights.append(2 * _settle(path, client, surface)[2])
     # they differ in the cues a regressor of three 3.6 cm primitives reads: height and outline
     assert max(heights) / min(heights) > 1.5
     texts = [open(path).read() for path in shapes]
@@ -89,14 +95,7 @@ def test_blobs_are_chains_of_overlapping_convex_parts_resting_on_the_table(table
             others = [o for j, o in enumerate(hulls) if j != k]
             assert any(np.all(h.bounds[0] <= o.bounds[1]) and np.all(o.bounds[0] <= h.bounds[1])
                        for o in others), path
-        obj = load_object(ObjectSpec(path, size=SIZE), client, (0.0, 0.0, TABLE_TOP))
-        assert max(2 * obj.half_extents) == pytest.approx(SIZE, abs=1e-9)
-        start = np.array(p.getBasePositionAndOrientation(obj.body_id, physicsClientId=client)[0])
-        for _ in range(120):
-            p.stepSimulation(physicsClientId=client)
-        end = np.array(p.getBasePositionAndOrientation(obj.body_id, physicsClientId=client)[0])
-        assert np.linalg.norm(end - start) < 1e-3, path
-        p.removeBody(obj.body_id, physicsClientId=client)
+        _settle(path, client, surface)
         union = trimesh.util.concatenate(hulls)
         fills.append(sum(h.volume for h in hulls) / np.prod(union.extents))
     # unlike a primitive, much of a blob's bounding box is empty
