@@ -31,6 +31,7 @@ from typing import Any
 
 import numpy as np
 
+from gps.utils.errors import InputError
 from gps.utils.io import atomic_write_text
 from gps.utils.plotting import pyplot, save_figure
 from pipelines.baselines.efficiency import (
@@ -222,7 +223,7 @@ def _prior(out: Path, task: str, algorithms: list[str], seed: int) -> str:
     algorithm = "mdgps" if "mdgps" in algorithms else algorithms[0]
     path = out / "runs" / task / f"{algorithm}-seed{seed}" / ROLLOUTS_FILE
     if not path.is_file():
-        raise ValueError(f"rlpd seed {seed} needs the GPS run of that seed ({path} is missing): "
+        raise InputError(f"rlpd seed {seed} needs the GPS run of that seed ({path} is missing): "
                          "give it among --seeds")
     return str(path)
 
